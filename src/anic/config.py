@@ -1,0 +1,375 @@
+"""Scenario schema, TOML loading, dotted ``--set`` overrides and validation.
+
+A scenario is a flat mapping of dotted keys (``plant.actual.m1``) to values. Every key
+that exists is declared once in :data:`SCHEMA` with its default (the paper's Case 1),
+its unit and a one-line description; presets (``presets/*.toml``) and user files only
+override keys of the schema. Validation happens here, once, and every error names the
+key, the offending value and what was expected (:class:`ConfigError`).
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import tomllib
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+from typing import Any, Callable
+
+import tomli_w
+
+__all__ = [
+    "ConfigError",
+    "Field",
+    "SCHEMA",
+    "FIXES",
+    "PRESETS",
+    "load_scenario",
+    "resolve",
+    "apply_overrides",
+    "parse_override",
+    "to_toml",
+    "variant_overrides",
+]
+
+
+class ConfigError(ValueError):
+    """A scenario value or key is invalid. ``str(err)`` is one line naming the key."""
+
+    def __init__(self, key: str, problem: str):
+        self.key = key
+        self.problem = problem
+        super().__init__(f"`{key}`: {problem}" if key else problem)
+
+
+@dataclass(frozen=True)
+class Field:
+    """One scenario key: default value, unit, description and an optional check."""
+
+    default: Any
+    unit: str
+    doc: str
+    check: Callable[[Any], str | None] | None = None
+    choices: tuple[str, ...] | None = None
+
+
+def _pos(v):
+    vals = v if isinstance(v, list) else [v]
+    return None if all(x > 0 for x in vals) else "must be > 0"
+
+
+def _nonneg(v):
+    vals = v if isinstance(v, list) else [v]
+    return None if all(x >= 0 for x in vals) else "must be >= 0"
+
+
+def _len(n):
+    def check(v):
+        return None if len(v) == n else f"must be a list of {n} numbers (one per joint/axis), got {len(v)}"
+
+    return check
+
+
+def _all(*checks):
+    def check(v):
+        for c in checks:
+            msg = c(v)
+            if msg:
+                return msg
+        return None
+
+    return check
+
+
+def _pos_int(v):
+    return None if v >= 1 else "must be an integer >= 1"
+
+
+_PI = math.pi
+_N = 2  # joints of the two-link arm of Sec. 5 (the only robot shipped so far)
+_pos2 = _all(_len(_N), _pos)
+_vec2 = _len(_N)
+
+
+def _plant_block(prefix: str, m1, m2, L, R, KB, KT, what: str) -> dict[str, Field]:
+    return {
+        f"{prefix}.m1": Field(m1, "kg", f"{what} mass of link 1 (point mass at its tip, Sec. 5)", _pos),
+        f"{prefix}.m2": Field(m2, "kg", f"{what} mass of link 2 (point mass at its tip, Sec. 5)", _pos),
+        f"{prefix}.l1": Field(1.0, "m", f"{what} length of link 1", _pos),
+        f"{prefix}.l2": Field(1.0, "m", f"{what} length of link 2", _pos),
+        f"{prefix}.g": Field(9.81, "m/s^2", f"{what} gravitational acceleration", _nonneg),
+        f"{prefix}.L": Field([L, L], "H", f"{what} armature inductance per motor, Eq. (8)", _pos2),
+        f"{prefix}.R": Field([R, R], "Ohm", f"{what} armature resistance per motor, Eq. (8)", _pos2),
+        f"{prefix}.K_B": Field([KB, KB], "V s/rad", f"{what} back-EMF constant per motor, Eq. (8)", _pos2),
+        f"{prefix}.K_T": Field([KT, KT], "N m/A", f"{what} torque constant per motor, Eq. (7)", _pos2),
+    }
+
+
+#: Names of the corrections to the printed scheme; each is a boolean key ``fixes.NAME``.
+#: ``--variant as_printed`` sets them all to false. See docs/paper-deviations.md.
+FIXES: dict[str, str] = {
+    "observer_gains": "observer gain G with a triple pole at -40 (g = 120, 4800, 64000) instead of the printed G = 120 I blocks (Step 2, Sec. 5.1)",
+    "observer_motor_model": "observer uses the nominal motor model so that x3_hat estimates the armature current (Eq. 17)",
+    "observer_update_law": "observer weight law in the gradient form of Abdollahi et al. (2006) with stabilising leakage (Eq. 34)",
+    "w2_sign": "Lyapunov-consistent sign of the W2 adaptive law (Eqs. 68, 71)",
+    "coupling_term": "coupling term K_T J^-1 z1 in the voltage law instead of J^-T z1 (Eq. 64)",
+    "ref_velocity_contact": "reference velocity set to zero along constrained axes in contact (Eqs. 42-44)",
+    "force_ramp": "force reference starts from the measured force at contact entry and decays to F_d (Eq. 43)",
+    "boundary_layer": "robust terms z/max(|z|, eps) instead of z/|z| (Eqs. 55, 70)",
+}
+
+SCHEMA: dict[str, Field] = {
+    # --- simulation -------------------------------------------------------------------
+    "simulation.duration": Field(50.0, "s", "simulated time", _pos),
+    "simulation.dt": Field(0.001, "s", "control sample period (zero-order hold on the voltage)", _pos),
+    "simulation.substeps": Field(1, "-", "RK4 substeps of the plant per control period", _pos_int),
+    "simulation.weights_every": Field(50, "samples", "store the network weights every this many control samples", _pos_int),
+    "simulation.max_state": Field(1.0e6, "SI", "divergence bound: any |state| or |u| above it stops the run", _pos),
+    # --- plant: nominal (known to observer and controller) and actual (simulated) -----
+    **_plant_block("plant.nominal", 1.0, 1.0, 0.025, 1.6, 1.0, 10.0, "nominal"),
+    **_plant_block("plant.actual", 1.2, 1.1, 0.0275, 1.76, 1.05, 9.5, "actual"),
+    "plant.friction.viscous": Field([3.0, 1.0], "N m s/rad", "viscous friction per joint (tau_f, Sec. 5.2)", _all(_vec2, _nonneg)),
+    "plant.friction.coulomb": Field([0.8, 1.1], "N m", "Coulomb friction per joint (tau_f, Sec. 5.2)", _all(_vec2, _nonneg)),
+    "plant.friction.v_smooth": Field(0.01, "rad/s", "sign(v) is simulated as tanh(v / v_smooth)", _pos),
+    "plant.disturbance.tau_cos": Field([-2.0, 0.0], "N m", "torque disturbance: tau_d = a cos(w t) + b sin(w t), a per joint", _vec2),
+    "plant.disturbance.tau_sin": Field([0.0, 2.0], "N m", "torque disturbance: b per joint", _vec2),
+    "plant.disturbance.tau_freq": Field([2.0, 1.0], "rad/s", "torque disturbance: w per joint", _vec2),
+    "plant.disturbance.u_cos": Field([-0.7, 0.0], "V", "voltage disturbance: u_e = a cos(w t) + b sin(w t), a per motor", _vec2),
+    "plant.disturbance.u_sin": Field([0.0, 0.5], "V", "voltage disturbance: b per motor", _vec2),
+    "plant.disturbance.u_freq": Field([3.0, 2.0], "rad/s", "voltage disturbance: w per motor", _vec2),
+    "plant.disturbance.scale": Field(1.0, "-", "common factor on tau_d and u_e", _nonneg),
+    # --- environment ------------------------------------------------------------------
+    "environment.x_e": Field(1.3, "m", "wall position along x; F_e = K_e (x - x_e) for x >= x_e (Step 1)", None),
+    "environment.K_e": Field(2000.0, "N/m", "wall stiffness (Step 1)", _pos),
+    # --- reference --------------------------------------------------------------------
+    "reference.path": Field("circle", "-", "task-space path: circle (Cases 1-2) or lemniscate (Case 3, Eq. 87)", None, ("circle", "lemniscate")),
+    "reference.circle.amplitude": Field(1.6, "m", "X_r = A [sin(w t + p1), sin(w t + p2)]", _pos),
+    "reference.circle.omega": Field(0.4, "rad/s", "circle angular rate w", None),
+    "reference.circle.phase": Field([-_PI / 6, _PI / 3], "rad", "circle phases p1, p2", _vec2),
+    "reference.lemniscate.scale": Field(math.sqrt(2.0), "m", "lemniscate half-width a in X_r1 = a cos s / (sin^2 s + 1) + x0", _pos),
+    "reference.lemniscate.time_scale": Field(2 * _PI, "s/rad", "s = t / time_scale (the paper's t / (2 pi))", _pos),
+    "reference.lemniscate.offset": Field([0.3, 0.9], "m", "lemniscate centre (x0, y0); lost with Eq. 87, our choice (docs/paper-deviations.md)", _vec2),
+    "reference.smooth_start": Field(0.0, "s", "if > 0, blend X_r from the initial end-effector position over this time", _nonneg),
+    # --- force reference --------------------------------------------------------------
+    "force.F_d": Field(50.0, "N", "desired contact force along x: F_d = F_d + amplitude sin(omega t)", None),
+    "force.amplitude": Field(0.0, "N", "amplitude of the time-varying part of F_d (20 in Cases 2-3)", None),
+    "force.omega": Field(2.0, "rad/s", "rate of the time-varying part of F_d", None),
+    # --- initial conditions -------------------------------------------------------------
+    "initial.q": Field([_PI / 2, _PI / 3], "rad", "initial joint positions q(0)", _vec2),
+    "initial.dq": Field([0.0, 0.0], "rad/s", "initial joint velocities", _vec2),
+    "initial.current": Field([0.0, 0.0], "A", "initial armature currents", _vec2),
+    # --- RBF networks (Table 1) ---------------------------------------------------------
+    "networks.nodes": Field(20, "-", "neurons per network (Table 1)", _pos_int),
+    "networks.center_min": Field(-5.0, "-", "centres c_j = c 1, c evenly spaced in [center_min, center_max] (Table 1)", None),
+    "networks.center_max": Field(5.0, "-", "upper end of the centre range", None),
+    "networks.width": Field(5.0, "-", "Gaussian width delta (Eq. 2, Table 1)", _pos),
+    # --- observer (Sec. 3, Step 2) --------------------------------------------------------
+    "observer.gains": Field([120.0, 4800.0, 64000.0], "1/s, 1/s^2, 1/s^3", "output-injection gains g1, g2, g3 per joint (G of Eq. 27)", _all(_len(3), _pos)),
+    "observer.gains_printed": Field([120.0, 120.0, 120.0], "1/s, 1/s^2, 1/s^3", "the paper's G (used when fixes.observer_gains = false)", _all(_len(3), _pos)),
+    "observer.k_W": Field(0.2, "-", "observer learning rate k_Wo (Eq. 34, Table 1)", _nonneg),
+    "observer.gamma": Field(0.05, "-", "observer e-modification gain gamma (Eq. 34)", _nonneg),
+    # --- controller (Sec. 4, Steps 3-4) ---------------------------------------------------
+    "controller.Lambda_free": Field([10.0, 10.0], "1/s", "Lambda in free space (Eq. 42, Step 3)", _pos2),
+    "controller.Lambda_contact": Field([0.1, 10.0], "m/(N s) on x, 1/s on y", "Lambda in contact (Eq. 42, Step 3)", _pos2),
+    "controller.K_c1": Field([500.0, 500.0], "N s/m", "K_c1 in the virtual control alpha (Eq. 50)", _pos2),
+    "controller.K_c2": Field([15.0, 15.0], "V/A", "K_c2 in the voltage law (Eq. 64)", _pos2),
+    "controller.rho_c1": Field(20.0, "N", "robust gain rho_c1 (Eq. 55)", _nonneg),
+    "controller.rho_c2": Field(20.0, "V", "robust gain rho_c2 (Eq. 70)", _nonneg),
+    "controller.eps1": Field(0.05, "m/s", "boundary layer of u_c1 (fixes.boundary_layer)", _pos),
+    "controller.eps2": Field(1.0, "A", "boundary layer of u_c2 (fixes.boundary_layer)", _pos),
+    "controller.k_W1": Field(0.2, "-", "learning rate of W1 (Eq. 56, Table 1)", _nonneg),
+    "controller.k_W2": Field(0.15, "-", "learning rate of W2 (Eq. 71, Table 1)", _nonneg),
+    "controller.delta_W1": Field(0.01, "-", "leakage delta_W1 (Eq. 56; not given in the paper)", _nonneg),
+    "controller.delta_W2": Field(0.01, "-", "leakage delta_W2 (Eq. 71; not given in the paper)", _nonneg),
+    "controller.tau_force": Field(0.05, "s", "decay time of the force-reference offset after contact entry (fixes.force_ramp)", _pos),
+    "controller.tau_phi": Field(0.01, "s", "filter time constant of the derivative inside phi_alpha (Eq. 62)", _pos),
+    # --- corrections ------------------------------------------------------------------
+    **{f"fixes.{k}": Field(True, "-", v) for k, v in FIXES.items()},
+}
+
+PRESETS = ("case1", "case2", "case3")
+
+
+def variant_overrides(variant: str) -> dict[str, Any]:
+    """Overrides that select a variant: ``corrected`` (all fixes on) or ``as_printed``."""
+    if variant == "corrected":
+        return {f"fixes.{k}": True for k in FIXES}
+    if variant == "as_printed":
+        return {f"fixes.{k}": False for k in FIXES}
+    raise ConfigError("variant", f"unknown variant {variant!r}; expected 'corrected' or 'as_printed'")
+
+
+def _flatten(d: dict, prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for k, v in d.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, dict):
+            out.update(_flatten(v, key + "."))
+        else:
+            out[key] = v
+    return out
+
+
+def _unknown(key: str) -> ConfigError:
+    hint = difflib.get_close_matches(key, SCHEMA.keys(), n=1, cutoff=0.6)
+    extra = f" (did you mean `{hint[0]}`?)" if hint else "; `anic config case1` lists every key"
+    return ConfigError(key, f"unknown key{extra}")
+
+
+def _coerce(key: str, value: Any) -> Any:
+    """Check the type of ``value`` against the schema default and return it normalised."""
+    field = SCHEMA[key]
+    d = field.default
+
+    def number(x, what):
+        if isinstance(x, bool) or not isinstance(x, (int, float)):
+            raise ConfigError(key, f"expected {what}, got {x!r} ({type(x).__name__})")
+        if not math.isfinite(x):
+            raise ConfigError(key, f"must be finite, got {x!r}")
+        return float(x)
+
+    if isinstance(d, bool):
+        if not isinstance(value, bool):
+            raise ConfigError(key, f"expected true or false, got {value!r}")
+        out = value
+    elif isinstance(d, int):
+        if isinstance(value, bool) or not isinstance(value, int):
+            if isinstance(value, float) and value.is_integer():
+                value = int(value)
+            else:
+                raise ConfigError(key, f"expected an integer, got {value!r}")
+        out = value
+    elif isinstance(d, float):
+        out = number(value, "a number")
+    elif isinstance(d, str):
+        if not isinstance(value, str):
+            raise ConfigError(key, f"expected a string, got {value!r}")
+        if field.choices and value not in field.choices:
+            raise ConfigError(key, f"must be one of {', '.join(field.choices)}; got {value!r}")
+        out = value
+    elif isinstance(d, list):
+        if not isinstance(value, list):
+            raise ConfigError(key, f"expected a list like {d!r}, got {value!r}")
+        out = [number(x, "a list of numbers") for x in value]
+    else:  # pragma: no cover - schema bug
+        raise TypeError(key)
+    if field.check is not None:
+        msg = field.check(out)
+        if msg:
+            raise ConfigError(key, f"{msg}, got {value!r}")
+    return out
+
+
+def apply_overrides(cfg: dict[str, Any], overrides: dict[str, Any]) -> dict[str, Any]:
+    """Return a copy of ``cfg`` with validated ``overrides`` (dotted keys) applied."""
+    out = dict(cfg)
+    for key, value in overrides.items():
+        if key not in SCHEMA:
+            raise _unknown(key)
+        out[key] = _coerce(key, value)
+    return out
+
+
+def parse_override(text: str) -> tuple[str, Any]:
+    """Parse ``KEY=VALUE`` where VALUE is a TOML value (bare words are taken as strings)."""
+    if "=" not in text:
+        raise ConfigError(text, "expected KEY=VALUE, e.g. environment.x_e=1.2")
+    key, raw = text.split("=", 1)
+    key, raw = key.strip(), raw.strip()
+    if not key:
+        raise ConfigError(text, "empty key in --set")
+    if key not in SCHEMA:
+        raise _unknown(key)
+    try:
+        value = tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        if isinstance(SCHEMA[key].default, str):
+            value = raw
+        else:
+            raise ConfigError(key, f"cannot parse value {raw!r}; expected a TOML value like {tomli_w.dumps({'v': SCHEMA[key].default})[4:].strip()}") from None
+    if isinstance(value, str) and raw.lower() in ("nan", "inf", "+inf", "-inf"):
+        value = float(raw)
+    return key, value
+
+
+def _read_toml(text: str, source: str) -> dict[str, Any]:
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise ConfigError("", f"{source}: invalid TOML: {e}") from None
+    data.pop("anic_version", None)
+    return _flatten(data)
+
+
+def _preset_text(name: str) -> str:
+    return resources.files("anic.presets").joinpath(f"{name}.toml").read_text()
+
+
+def load_scenario(source: str | Path) -> dict[str, Any]:
+    """Read a preset name (``case1``) or a TOML file into a flat dict of overrides.
+
+    A file may name a preset to start from with a top-level ``base = "case2"`` key.
+    """
+    src = str(source)
+    if src in PRESETS:
+        return _read_toml(_preset_text(src), f"preset {src}")
+    path = Path(src)
+    if path.suffix != ".toml" and not path.exists():
+        raise ConfigError("", f"unknown preset or file {src!r}; presets: {', '.join(PRESETS)} (or a path to a .toml file)")
+    if not path.is_file():
+        raise ConfigError("", f"scenario file {src!r} not found")
+    flat = _read_toml(path.read_text(), str(path))
+    base = flat.pop("base", None)
+    if base is not None:
+        if base not in PRESETS:
+            raise ConfigError("base", f"unknown preset {base!r}; expected one of {', '.join(PRESETS)}")
+        flat = {**load_scenario(base), **flat}
+    return flat
+
+
+def resolve(source: str | Path | None = "case1", overrides: dict[str, Any] | None = None, variant: str | None = None) -> dict[str, Any]:
+    """Full scenario: schema defaults <- preset/file <- variant <- ``overrides``.
+
+    Returns a flat dict with every key of :data:`SCHEMA`. Raises :class:`ConfigError`.
+    """
+    cfg = {k: f.default for k, f in SCHEMA.items()}
+    if source is not None:
+        cfg = apply_overrides(cfg, load_scenario(source))
+    if variant is not None:
+        cfg = apply_overrides(cfg, variant_overrides(variant))
+    cfg = apply_overrides(cfg, overrides or {})
+    _check_consistency(cfg)
+    return cfg
+
+
+def _check_consistency(cfg: dict[str, Any]) -> None:
+    dt, T = cfg["simulation.dt"], cfg["simulation.duration"]
+    if dt > T:
+        raise ConfigError("simulation.dt", f"must be <= simulation.duration ({T} s), got {dt}")
+    if T / dt > 5e7:
+        raise ConfigError("simulation.dt", f"duration/dt = {T / dt:.3g} steps is too many (max 5e7)")
+    if cfg["networks.center_max"] < cfg["networks.center_min"]:
+        raise ConfigError("networks.center_max", f"must be >= networks.center_min ({cfg['networks.center_min']}), got {cfg['networks.center_max']}")
+
+
+def to_toml(cfg: dict[str, Any], version: str | None = None, comments: bool = True) -> str:
+    """Render a full flat scenario as TOML, grouped by section, units in comments."""
+    sections: dict[str, list[str]] = {}
+    for key in SCHEMA:
+        if key not in cfg:
+            continue
+        sect, _, name = key.rpartition(".")
+        val = tomli_w.dumps({"v": cfg[key]})[4:].strip()
+        f = SCHEMA[key]
+        line = f"{name} = {val}"
+        if comments:
+            line += f"  # [{f.unit}] {f.doc}"
+        sections.setdefault(sect, []).append(line)
+    head = []
+    if version is not None:
+        head.append(f'anic_version = "{version}"')
+    out = "\n".join(head)
+    for sect, lines in sections.items():
+        out += f"\n\n[{sect}]\n" + "\n".join(lines)
+    return out.lstrip("\n") + "\n"

@@ -1,0 +1,147 @@
+"""Adaptive neural impedance controller (ANIC), Eqs. (41)-(71), as printed and corrected.
+
+Per sample, from the measured q [rad] and F_e [N], the observer's x̂2 [rad/s] and x̂3 [A],
+and the reference X_r [m], Ẋ_r [m/s], F_d [N]:
+
+    E = X_r - X,  Ė̂ = Ẋ_r - J x̂2                                          (41), (44)
+    E*_i = e_i (free) or e_fi = F_ref,i - F_e,i (contact)                 (43)
+    ẑ1 = r̂ = Ė̂ + Λ E*                                                     (44)
+    α = K_T^-1 J^T [K_c1 ẑ1 + Ŵ1^T φ1(χ̂1) + F_e + u_c1],  u_c1 = ρ1 ẑ1/‖ẑ1‖   (50), (55)
+    ẑ2 = x̂3 - α
+    u = c(ẑ1) - K_c2 ẑ2 + Ŵ2^T φ2(χ̂2) + u_c2,           u_c2 = -ρ2 ẑ2/‖ẑ2‖  (64), (70)
+    Ŵ1' = k_W1 [φ1 ẑ1^T - δ1 Ŵ1]                                          (56)
+    Ŵ2' = ± k_W2 [φ2 ẑ2^T ∓ δ2 Ŵ2]                                        (71)
+
+with χ̂1 = (X, J x̂2, E*), χ̂2 = (q, x̂2, X, J x̂2, E*, φ_α) (Table 1) and
+φ_α = K_T^-1 J^T d/dt(K_c1 ẑ1 + Ŵ1^T φ1 + F_e) (Eq. 62) from a filtered finite difference.
+
+As printed: c(ẑ1) = J^-T ẑ1, Ŵ2' = +k_W2[φ2 ẑ2^T - δ2 Ŵ2], pure sign robust terms, Ẋ_r kept
+in contact and E*_x jumping to F_d - F_e at contact entry. The corrections (each a static
+flag, docs/paper-deviations.md): c(ẑ1) = K_T J^-1 ẑ1 (D5), Ŵ2' = -k_W2[φ2 ẑ2^T + δ2 Ŵ2]
+(D4), boundary-layer robust terms, Ẋ_r = 0 along constrained axes in contact, and a force
+reference F_ref = F_d + (F_e - F_d)|_entry e^{-(t - t_entry)/τ_F}. All adaptive laws are
+integrated with explicit Euler at the control period.
+"""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+
+from ._pytree import pytree, static
+from .contact import Wall, update_mode
+from .rbf import RBF, features, output
+from .robots.base import inv
+
+
+@pytree
+class ControllerParams:
+    robot: object  # nominal robot model
+    K_T: object  # nominal torque constants (n,)
+    Lambda_free: object
+    Lambda_contact: object
+    K_c1: object
+    K_c2: object
+    rho_c1: float
+    rho_c2: float
+    eps1: float
+    eps2: float
+    k_W1: float
+    k_W2: float
+    delta_W1: float
+    delta_W2: float
+    tau_force: float
+    tau_phi: float
+    net1: RBF
+    net2: RBF
+    wall: Wall  # the controller's knowledge of the wall position x_e
+    w2_sign: bool = static(True)
+    coupling_term: bool = static(True)
+    ref_velocity_contact: bool = static(True)
+    force_ramp: bool = static(True)
+    boundary_layer: bool = static(True)
+    learn: bool = static(True)
+    robust: bool = static(True)
+
+
+@pytree
+class ControllerState:
+    W1: object
+    W2: object
+    contact: object  # 0/1 per task axis
+    f_offset: object  # F_ref - F_d [N]
+    s_prev: object  # K_c1 ẑ1 + Ŵ1^T φ1 + F_e at the previous sample
+    ds: object  # its filtered time derivative
+    started: object  # 0 before the first sample, then 1
+
+
+def init(p: ControllerParams, n: int, n_nodes: int) -> ControllerState:
+    z = jnp.zeros(n)
+    return ControllerState(jnp.zeros((n_nodes, n)), jnp.zeros((n_nodes, n)), z, z, z, z, jnp.zeros(()))
+
+
+def robust_term(rho, z, eps, boundary_layer: bool):
+    """ρ z/‖z‖ (Eqs. 55, 70; 0 at z = 0) or, with a boundary layer, ρ z/max(‖z‖, ε)."""
+    nz = jnp.linalg.norm(z)
+    if boundary_layer:
+        return rho * z / jnp.maximum(nz, eps)
+    return jnp.where(nz > 0, rho * z / jnp.where(nz > 0, nz, 1.0), 0.0)
+
+
+def step(p: ControllerParams, s: ControllerState, X_r, dX_r, F_d, q, x2h, x3h, F_e, dt):
+    """One control sample: returns ``(new_state, u [V], outputs)``."""
+    r = p.robot
+    X = r.fk(q)
+    J = r.jacobian(q)
+    Jinv = inv(J)
+    dXh = J @ x2h
+
+    contact, entered = update_mode(s.contact, F_e, X_r, p.wall)
+    if p.force_ramp:
+        offset = jnp.where(entered > 0.5, F_e - F_d, s.f_offset)
+    else:
+        offset = jnp.zeros_like(F_d)
+    F_ref = F_d + offset
+    in_c = contact > 0.5
+    E = X_r - X
+    E_star = jnp.where(in_c, F_ref - F_e, E)
+    Lam = jnp.where(in_c, p.Lambda_contact, p.Lambda_free)
+    dX_ref = jnp.where(in_c, 0.0, dX_r) if p.ref_velocity_contact else dX_r
+    z1 = (dX_ref - dXh) + Lam * E_star
+
+    phi1 = features(p.net1, jnp.concatenate([X, dXh, E_star]))
+    nn1 = output(s.W1, phi1)
+    u_c1 = robust_term(p.rho_c1, z1, p.eps1, p.boundary_layer) if p.robust else jnp.zeros_like(z1)
+    s_val = p.K_c1 * z1 + nn1 + F_e
+    alpha = (J.T @ (s_val + u_c1)) / p.K_T
+    ds = jnp.where(s.started > 0.5, s.ds + (dt / p.tau_phi) * ((s_val - s.s_prev) / dt - s.ds), 0.0)
+    phi_alpha = (J.T @ ds) / p.K_T
+
+    z2 = x3h - alpha
+    phi2 = features(p.net2, jnp.concatenate([q, x2h, X, dXh, E_star, phi_alpha]))
+    nn2 = output(s.W2, phi2)
+    coupling = p.K_T * (Jinv @ z1) if p.coupling_term else Jinv.T @ z1
+    u_c2 = -robust_term(p.rho_c2, z2, p.eps2, p.boundary_layer) if p.robust else jnp.zeros_like(z2)
+    u = coupling - p.K_c2 * z2 + nn2 + u_c2
+
+    if p.learn:
+        dW1 = p.k_W1 * (jnp.outer(phi1, z1) - p.delta_W1 * s.W1)
+        if p.w2_sign:
+            dW2 = -p.k_W2 * (jnp.outer(phi2, z2) + p.delta_W2 * s.W2)
+        else:
+            dW2 = p.k_W2 * (jnp.outer(phi2, z2) - p.delta_W2 * s.W2)
+    else:
+        dW1 = jnp.zeros_like(s.W1)
+        dW2 = jnp.zeros_like(s.W2)
+
+    new = ControllerState(
+        s.W1 + dt * dW1,
+        s.W2 + dt * dW2,
+        contact,
+        offset * jnp.exp(-dt / p.tau_force),
+        s_val,
+        ds,
+        jnp.ones(()),
+    )
+    out = dict(z1=z1, z2=z2, alpha=alpha, contact=contact, F_ref=F_ref, E_star=E_star,
+               nn1=nn1, nn2=nn2, phi_alpha=phi_alpha, u_c1=u_c1, u_c2=u_c2)
+    return new, u, out

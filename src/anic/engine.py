@@ -1,0 +1,250 @@
+"""The fixed-step closed loop: sampling, zero-order hold, RK4 substeps, ``lax.scan``, ``vmap``.
+
+One control period of length dt, at t_k = k dt:
+
+1. sensors: q(t_k) and F_e(t_k) = wall force at the actual end-effector position;
+2. reference X_r, Ẋ_r, F_d at t_k;
+3. controller (Eqs. 41-71) from q, F_e and the observer's x̂2, x̂3 of t_k -> u_k;
+4. observer (Eqs. 27-34) Euler step from (q, u_k, F_e) to t_{k+1};
+5. plant (Eqs. 7-8) RK4 over [t_k, t_{k+1}] with u_k held, ``substeps`` steps.
+
+A whole run is one jit-compiled ``lax.scan`` in float64 (outer scan over blocks of
+``weights_every`` samples, at whose ends the network weights are stored). Divergence
+is detected inside the loop: the first sample whose new state is non-finite or exceeds
+``max_state`` in magnitude freezes the states, sets ``diverged`` and records the time;
+recorded signals after it are NaN. :func:`simulate_batch` runs the same function under
+``vmap`` over stacked models; there is no second implementation.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from . import controller as ctrl
+from . import observer as obs
+from . import plant as plant_mod
+from . import reference as ref_mod
+from ._pytree import pytree, static
+from .config import FIXES
+from .contact import Wall, wall_force
+from .motor import MotorParams
+from .rbf import RBF, diagonal_centers
+from .robots import Planar2
+
+jax.config.update("jax_enable_x64", True)
+
+#: Inner-loop unroll factor of the time scan (measured fastest on a 2-core CPU, see docs/performance.md).
+UNROLL = 1
+
+
+@pytree
+class Model:
+    """Everything a run needs, immutable: parameters as leaves, sizes and flags static."""
+
+    plant: plant_mod.PlantParams
+    observer: obs.ObserverParams
+    controller: ctrl.ControllerParams
+    reference: ref_mod.Reference
+    q0: object
+    dq0: object
+    i0: object
+    dt: float
+    max_state: float
+    n_steps: int = static(50000)
+    substeps: int = static(1)
+    weights_every: int = static(50)
+    n_nodes: int = static(20)
+
+
+def _arr(x):
+    return jnp.asarray(x, dtype=jnp.float64)
+
+
+def _robot(cfg, prefix):
+    return Planar2(*(_arr(cfg[f"{prefix}.{k}"]) for k in ("m1", "m2", "l1", "l2", "g")))
+
+
+def _motor(cfg, prefix):
+    return MotorParams(*(_arr(cfg[f"{prefix}.{k}"]) for k in ("L", "R", "K_B", "K_T")))
+
+
+def build(cfg: dict[str, Any], *, observer_learn: bool = True, controller_learn: bool = True,
+          robust: bool = True) -> Model:
+    """Turn a resolved scenario (:func:`anic.config.resolve`) into a :class:`Model`."""
+    fx = {k: bool(cfg[f"fixes.{k}"]) for k in FIXES}
+    n = 2
+    nodes = int(cfg["networks.nodes"])
+    lo, hi, width = cfg["networks.center_min"], cfg["networks.center_max"], _arr(cfg["networks.width"])
+
+    def net(n_in):
+        return RBF(diagonal_centers(nodes, n_in, lo, hi), width)
+
+    wall = Wall(_arr(cfg["environment.x_e"]), _arr(cfg["environment.K_e"]))
+    d = "plant.disturbance"
+    plant = plant_mod.PlantParams(
+        robot=_robot(cfg, "plant.actual"),
+        motor=_motor(cfg, "plant.actual"),
+        viscous=_arr(cfg["plant.friction.viscous"]),
+        coulomb=_arr(cfg["plant.friction.coulomb"]),
+        v_smooth=_arr(cfg["plant.friction.v_smooth"]),
+        disturbance=plant_mod.Disturbance(*(_arr(cfg[f"{d}.{k}"]) for k in ("tau_cos", "tau_sin", "tau_freq", "u_cos", "u_sin", "u_freq", "scale"))),
+        wall=wall,
+    )
+    robot0, motor0 = _robot(cfg, "plant.nominal"), _motor(cfg, "plant.nominal")
+    gains = cfg["observer.gains"] if fx["observer_gains"] else cfg["observer.gains_printed"]
+    observer = obs.ObserverParams(
+        robot=robot0, motor=motor0, gains=_arr(gains), k_W=_arr(cfg["observer.k_W"]),
+        gamma=_arr(cfg["observer.gamma"]), net=net(3 * n),
+        motor_model=fx["observer_motor_model"], update_law=fx["observer_update_law"], learn=observer_learn,
+    )
+    c = "controller"
+    controller = ctrl.ControllerParams(
+        robot=robot0, K_T=motor0.K_T,
+        **{k: _arr(cfg[f"{c}.{k}"]) for k in ("Lambda_free", "Lambda_contact", "K_c1", "K_c2", "rho_c1", "rho_c2",
+                                              "eps1", "eps2", "k_W1", "k_W2", "delta_W1", "delta_W2", "tau_force", "tau_phi")},
+        net1=net(3 * n), net2=net(6 * n), wall=wall,
+        w2_sign=fx["w2_sign"], coupling_term=fx["coupling_term"], ref_velocity_contact=fx["ref_velocity_contact"],
+        force_ramp=fx["force_ramp"], boundary_layer=fx["boundary_layer"], learn=controller_learn, robust=robust,
+    )
+    q0 = _arr(cfg["initial.q"])
+    reference = ref_mod.Reference(
+        amplitude=_arr(cfg["reference.circle.amplitude"]), omega=_arr(cfg["reference.circle.omega"]),
+        phase=_arr(cfg["reference.circle.phase"]), lem_scale=_arr(cfg["reference.lemniscate.scale"]),
+        lem_time_scale=_arr(cfg["reference.lemniscate.time_scale"]), lem_offset=_arr(cfg["reference.lemniscate.offset"]),
+        X0=plant.robot.fk(q0), smooth_start=_arr(cfg["reference.smooth_start"]),
+        F_d=_arr(cfg["force.F_d"]), F_amp=_arr(cfg["force.amplitude"]), F_omega=_arr(cfg["force.omega"]),
+        path=cfg["reference.path"],
+    )
+    dt = cfg["simulation.dt"]
+    return Model(
+        plant=plant, observer=observer, controller=controller, reference=reference,
+        q0=q0, dq0=_arr(cfg["initial.dq"]), i0=_arr(cfg["initial.current"]),
+        dt=_arr(dt), max_state=_arr(cfg["simulation.max_state"]),
+        n_steps=int(round(cfg["simulation.duration"] / dt)), substeps=int(cfg["simulation.substeps"]),
+        weights_every=int(cfg["simulation.weights_every"]), n_nodes=nodes,
+    )
+
+
+#: Recorded signals: name -> (unit, description). Vector signals have one column per
+#: joint or task axis (suffix _1, _2 in tables).
+SIGNALS: dict[str, tuple[str, str]] = {
+    "t": ("s", "time of the sample"),
+    "q": ("rad", "joint positions (actual = measured)"),
+    "dq": ("rad/s", "joint velocities (actual)"),
+    "i": ("A", "armature currents (actual)"),
+    "q_hat": ("rad", "observer x̂1"),
+    "dq_hat": ("rad/s", "observer x̂2 (estimated joint velocities)"),
+    "i_hat": ("A", "observer x̂3 (estimated currents; a lumped acceleration as printed)"),
+    "X": ("m", "end-effector position (actual)"),
+    "dX": ("m/s", "end-effector velocity (actual)"),
+    "X_hat": ("m", "end-effector position from x̂1 (observed)"),
+    "dX_hat": ("m/s", "end-effector velocity J(q) x̂2 (observed)"),
+    "X_r": ("m", "reference position"),
+    "dX_r": ("m/s", "reference velocity"),
+    "F_e": ("N", "measured contact force"),
+    "F_d": ("N", "desired contact force"),
+    "F_ref": ("N", "force reference used by the controller"),
+    "u": ("V", "armature voltages"),
+    "contact": ("-", "controller mode per task axis (1 = contact)"),
+    "z1": ("m/s", "ẑ1 = r̂, filtered tracking error (Eq. 44)"),
+    "z2": ("A", "ẑ2 = x̂3 - α (Eq. 46)"),
+    "alpha": ("A", "virtual control α (Eq. 50)"),
+    "nn_o": ("-", "observer network output Ŵ_o^T φ_o (3n)"),
+    "nn1": ("N", "controller network 1 output Ŵ1^T φ1"),
+    "nn2": ("V", "controller network 2 output Ŵ2^T φ2"),
+    "phi_alpha": ("A/s", "φ_α (Eq. 62)"),
+}
+
+
+def _finite_and_bounded(tree, bound):
+    leaves = jax.tree_util.tree_leaves(tree)
+    ok = jnp.array(True)
+    for x in leaves:
+        ok = ok & jnp.all(jnp.isfinite(x)) & jnp.all(jnp.abs(x) <= bound)
+    return ok
+
+
+def init_state(m: Model):
+    """Initial (plant, observer, controller) states of a run."""
+    n = m.q0.shape[0]
+    ps = plant_mod.PlantState(m.q0, m.dq0, m.i0)
+    os_ = obs.init(m.observer, m.q0, m.n_nodes)
+    cs = ctrl.init(m.controller, n, m.n_nodes)
+    return ps, os_, cs
+
+
+def control_step(m: Model, k, ps, os_, cs):
+    """One sample of the closed loop (steps 1-5 above). Returns new states and the record."""
+    t = k * m.dt
+    r_act = m.plant.robot
+    X = r_act.fk(ps.q)
+    F_e = wall_force(m.plant.wall, X)
+    X_r, dX_r = ref_mod.position_velocity(m.reference, t)
+    F_d = ref_mod.desired_force(m.reference, t, X.shape[0])
+    cs2, u, out = ctrl.step(m.controller, cs, X_r, dX_r, F_d, ps.q, os_.x2, os_.x3, F_e, m.dt)
+    os2, nn_o = obs.step(m.observer, os_, ps.q, u, F_e, m.dt)
+    ps2 = plant_mod.rk4_step(m.plant, t, ps, u, m.dt, m.substeps)
+    r0 = m.observer.robot
+    rec = dict(
+        t=t, q=ps.q, dq=ps.dq, i=ps.i, q_hat=os_.x1, dq_hat=os_.x2, i_hat=os_.x3,
+        X=X, dX=r_act.jacobian(ps.q) @ ps.dq, X_hat=r0.fk(os_.x1), dX_hat=r0.jacobian(ps.q) @ os_.x2,
+        X_r=X_r, dX_r=dX_r, F_e=F_e, F_d=F_d, F_ref=out["F_ref"], u=u, contact=out["contact"],
+        z1=out["z1"], z2=out["z2"], alpha=out["alpha"], nn_o=nn_o, nn1=out["nn1"], nn2=out["nn2"],
+        phi_alpha=out["phi_alpha"],
+    )
+    return ps2, os2, cs2, u, rec
+
+
+def _run(m: Model):
+    B = m.weights_every
+    n_blocks = -(-m.n_steps // B)
+
+    def inner(carry, _):
+        k, ps, os_, cs, div, t_div = carry
+        ps2, os2, cs2, u, rec = control_step(m, k, ps, os_, cs)
+        ok = _finite_and_bounded((ps2, os2, cs2, u), m.max_state)
+        newly = (~div) & (~ok)
+        keep = div | newly
+        sel = lambda a, b: jax.tree_util.tree_map(lambda x, y: jnp.where(keep, x, y), a, b)
+        ps3, os3, cs3 = sel(ps, ps2), sel(os_, os2), sel(cs, cs2)
+        t_div = jnp.where(newly, k * m.dt, t_div)
+        rec = {name: (v if name == "t" else jnp.where(div, jnp.nan, v)) for name, v in rec.items()}
+        return (k + 1, ps3, os3, cs3, keep, t_div), rec
+
+    def outer(carry, _):
+        carry, recs = jax.lax.scan(inner, carry, None, length=B, unroll=UNROLL)
+        _, _, os_, cs, _, _ = carry
+        return carry, (recs, dict(W_o=os_.W, W1=cs.W1, W2=cs.W2))
+
+    ps, os_, cs = init_state(m)
+    carry0 = (jnp.zeros((), jnp.int64), ps, os_, cs, jnp.array(False), jnp.array(jnp.nan))
+    carry, (recs, weights) = jax.lax.scan(outer, carry0, None, length=n_blocks)
+    recs = jax.tree_util.tree_map(lambda x: x.reshape((n_blocks * B,) + x.shape[2:])[: m.n_steps], recs)
+    weights["t"] = (jnp.arange(1, n_blocks + 1) * B) * m.dt
+    final = dict(plant=carry[1], observer=carry[2], controller=carry[3])
+    return recs, weights, carry[4], carry[5], final
+
+
+_run_jit = jax.jit(_run)
+_run_batch_jit = jax.jit(jax.vmap(_run))
+
+
+def simulate(m: Model):
+    """Run one closed loop. Returns ``(signals, weights, diverged, diverged_at_s, final)``
+    as JAX arrays (see :data:`SIGNALS` for names and units)."""
+    return _run_jit(m)
+
+
+def simulate_batch(models: Model):
+    """Run a batch of models stacked along a leading axis (same static structure) under vmap."""
+    return _run_batch_jit(models)
+
+
+def stack(models: list[Model]) -> Model:
+    """Stack models of identical structure along a new leading axis for :func:`simulate_batch`."""
+    return jax.tree_util.tree_map(lambda *xs: jnp.stack(xs), *models)

@@ -1,0 +1,125 @@
+"""The electrically driven robot manipulator (EDRM), Eqs. (7)-(8) and Sec. 5.2.
+
+State ``PlantState(q [rad], dq [rad/s], i [A])``; input: armature voltages u [V].
+
+$M(q)\\ddot q + C(q,\\dot q)\\dot q + G(q) + \\tau_f(\\dot q) + \\tau_d = K_T I - J^T(q) F_e$ (7)
+
+$L \\dot I + R I + K_B \\dot q + u_e = u$ (8)
+
+with friction $\\tau_f = F_v \\dot q + F_c \\tanh(\\dot q / v_s)$ (the paper's sign(.) smoothed
+over ``v_smooth`` so that RK4 sees a Lipschitz right-hand side), disturbances
+$\\tau_d, u_e$ as sums of a cos and a sin per joint, and the wall force F_e of
+:mod:`anic.contact` evaluated on the *actual* kinematics.
+"""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+
+from ._pytree import pytree
+from .contact import Wall, wall_force
+from .motor import MotorParams, current_rate, torque
+from .robots.base import inv, potential_energy
+
+
+@pytree
+class PlantState:
+    q: object
+    dq: object
+    i: object
+
+
+@pytree
+class Disturbance:
+    """tau_d = scale (a cos(w t) + b sin(w t)) [N m]; u_e likewise [V] (Sec. 5.2)."""
+
+    tau_cos: object
+    tau_sin: object
+    tau_freq: object
+    u_cos: object
+    u_sin: object
+    u_freq: object
+    scale: float
+
+    def tau(self, t):
+        return self.scale * (self.tau_cos * jnp.cos(self.tau_freq * t) + self.tau_sin * jnp.sin(self.tau_freq * t))
+
+    def voltage(self, t):
+        return self.scale * (self.u_cos * jnp.cos(self.u_freq * t) + self.u_sin * jnp.sin(self.u_freq * t))
+
+
+@pytree
+class PlantParams:
+    """The actual (simulated) EDRM: robot, motors, friction, disturbances, wall."""
+
+    robot: object
+    motor: MotorParams
+    viscous: object
+    coulomb: object
+    v_smooth: float
+    disturbance: Disturbance
+    wall: Wall
+
+
+def friction(p: PlantParams, dq):
+    """tau_f(q̇) in N m (Sec. 5.2): viscous plus smoothed Coulomb friction."""
+    return p.viscous * dq + p.coulomb * jnp.tanh(dq / p.v_smooth)
+
+
+def rhs(p: PlantParams, t, x: PlantState, u):
+    """Time derivative of the plant state under voltage u (Eqs. 7-8)."""
+    r = p.robot
+    q, dq, i = x.q, x.dq, x.i
+    F_e = wall_force(p.wall, r.fk(q))
+    tau = torque(p.motor, i) - r.coriolis(q, dq) @ dq - r.gravity(q) - friction(p, dq) - p.disturbance.tau(t) - r.jacobian(q).T @ F_e
+    ddq = inv(r.mass(q)) @ tau
+    di = current_rate(p.motor, i, dq, u, p.disturbance.voltage(t))
+    return PlantState(dq, ddq, di)
+
+
+def _axpy(a, x: PlantState, y: PlantState) -> PlantState:
+    return PlantState(y.q + a * x.q, y.dq + a * x.dq, y.i + a * x.i)
+
+
+def rk4_step(p: PlantParams, t, x: PlantState, u, dt, substeps: int = 1) -> PlantState:
+    """Advance the plant by dt with u held constant (ZOH), ``substeps`` classic RK4 steps."""
+    h = dt / substeps
+    for k in range(substeps):
+        tk = t + k * h
+        k1 = rhs(p, tk, x, u)
+        k2 = rhs(p, tk + h / 2, _axpy(h / 2, k1, x), u)
+        k3 = rhs(p, tk + h / 2, _axpy(h / 2, k2, x), u)
+        k4 = rhs(p, tk + h, _axpy(h, k3, x), u)
+        x = PlantState(
+            x.q + h / 6 * (k1.q + 2 * k2.q + 2 * k3.q + k4.q),
+            x.dq + h / 6 * (k1.dq + 2 * k2.dq + 2 * k3.dq + k4.dq),
+            x.i + h / 6 * (k1.i + 2 * k2.i + 2 * k3.i + k4.i),
+        )
+    return x
+
+
+def stored_energy(p: PlantParams, x: PlantState):
+    """Kinetic + gravitational + magnetic + wall energy in J."""
+    r = p.robot
+    X = r.fk(x.q)
+    pen = jnp.maximum(X[0] - p.wall.x_e, 0.0)
+    return (
+        0.5 * x.dq @ r.mass(x.q) @ x.dq
+        + potential_energy(r, x.q)
+        + 0.5 * jnp.sum(p.motor.L * x.i**2)
+        + 0.5 * p.wall.K_e * pen**2
+    )
+
+
+def power_balance(p: PlantParams, t, x: PlantState, u):
+    """Power terms in W: ``(supplied, dissipated, conversion)``.
+
+    supplied = u·I - u_e·I - τ_d·q̇; dissipated = R I² + τ_f·q̇;
+    conversion = (K_T - K_B) I·q̇, the power an electromechanical conversion with
+    K_T ≠ K_B (in SI) creates. dE/dt = supplied - dissipated + conversion.
+    """
+    i, dq = x.i, x.dq
+    supplied = u @ i - p.disturbance.voltage(t) @ i - p.disturbance.tau(t) @ dq
+    dissipated = jnp.sum(p.motor.R * i**2) + friction(p, dq) @ dq
+    conversion = jnp.sum((p.motor.K_T - p.motor.K_B) * i * dq)
+    return supplied, dissipated, conversion

@@ -1,0 +1,33 @@
+"""Gaussian RBF network, Eqs. (1)-(4): $\\Psi(W, x) = W^T \\phi(x)$,
+$\\phi_j(x) = \\exp(-\\|x - c_j\\|^2 / \\delta_j^2)$."""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+
+from ._pytree import pytree
+
+
+@pytree
+class RBF:
+    """Centres ``centers`` (N_s, N_n) and common width ``width`` (Table 1: δ = 5)."""
+
+    centers: object
+    width: float
+
+
+def diagonal_centers(n_nodes: int, n_inputs: int, lo: float, hi: float):
+    """Table 1's "[-5, 5]_20": c_j = c_j 1 with c_j evenly spaced in [lo, hi]."""
+    c = jnp.linspace(lo, hi, n_nodes)
+    return jnp.repeat(c[:, None], n_inputs, axis=1)
+
+
+def features(net: RBF, x):
+    """φ(x) ∈ R^{N_s}, Eq. (2)."""
+    d2 = jnp.sum((x[None, :] - net.centers) ** 2, axis=1)
+    return jnp.exp(-d2 / net.width**2)
+
+
+def output(W, phi):
+    """Ŵ^T φ, Eq. (4)."""
+    return W.T @ phi

@@ -1,0 +1,73 @@
+"""The rigid-arm interface that the plant, the observer and the controller use.
+
+A robot model is an immutable pytree with the functions of Eqs. (7), (12)-(13):
+``mass(q)`` M(q), ``coriolis(q, dq)`` C(q, q̇) (Christoffel form, so that Ṁ - 2C is
+skew, Property 2), ``gravity(q)`` G(q), ``fk(q)`` X = P(q), ``jacobian(q)`` J(q) and
+``jacobian_dot(q, dq)`` J̇(q, q̇). The observer and the controller need a square,
+invertible J (task space of dimension n, Sec. 2.2). ``check_robot`` tests a model
+numerically, as Gymnasium's ``check_env`` tests an environment.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+
+class RobotModel(Protocol):
+    n: int
+
+    def mass(self, q): ...
+    def coriolis(self, q, dq): ...
+    def gravity(self, q): ...
+    def fk(self, q): ...
+    def jacobian(self, q): ...
+    def jacobian_dot(self, q, dq): ...
+
+
+def inv(A):
+    """Inverse of a small square matrix; written out for 2x2 (5x faster than solve in a scan)."""
+    if A.shape == (2, 2):
+        a, b, c, d = A[0, 0], A[0, 1], A[1, 0], A[1, 1]
+        det = a * d - b * c
+        return jnp.array([[d, -b], [-c, a]]) / det
+    return jnp.linalg.inv(A)
+
+
+def potential_energy(robot, q):
+    """V(q) with G = dV/dq: the model's ``potential(q)`` if it has one, else the integral
+    of G along the straight line from 0 to q (65-point trapezoid)."""
+    if hasattr(robot, "potential"):
+        return robot.potential(q)
+    s = jnp.linspace(0.0, 1.0, 65)
+    g = jax.vmap(lambda a: robot.gravity(a * q) @ q)(s)
+    return jnp.trapezoid(g, s)
+
+
+def check_robot(robot, n_samples: int = 16, seed: int = 0, atol: float = 1e-9) -> None:
+    """Check a robot model at random states; raise ``AssertionError`` naming the failed property.
+
+    Checks: shapes; M(q) symmetric positive definite; Ṁ - 2C skew-symmetric (Ṁ by
+    autodiff); J = ∂P/∂q; J̇ = d/dt J; G is a gradient field (its Jacobian is symmetric).
+    """
+    rng = np.random.default_rng(seed)
+    n = robot.n
+    for _ in range(n_samples):
+        q = jnp.asarray(rng.uniform(-np.pi, np.pi, n))
+        dq = jnp.asarray(rng.normal(0.0, 2.0, n))
+        M = robot.mass(q)
+        assert M.shape == (n, n), f"mass(q) has shape {M.shape}, expected {(n, n)}"
+        assert jnp.allclose(M, M.T, atol=atol), "mass(q) is not symmetric"
+        assert float(jnp.linalg.eigvalsh(M).min()) > 0, f"mass(q) is not positive definite at q={q}"
+        Mdot = jax.jvp(robot.mass, (q,), (dq,))[1]
+        S = Mdot - 2 * robot.coriolis(q, dq)
+        assert jnp.allclose(S, -S.T, atol=1e-8), "Mdot - 2C is not skew-symmetric"
+        J = robot.jacobian(q)
+        assert jnp.allclose(J, jax.jacfwd(robot.fk)(q), atol=atol), "jacobian(q) != d fk / dq"
+        Jdot = jax.jvp(robot.jacobian, (q,), (dq,))[1]
+        assert jnp.allclose(robot.jacobian_dot(q, dq), Jdot, atol=1e-8), "jacobian_dot != d/dt jacobian"
+        dG = jax.jacfwd(robot.gravity)(q)
+        assert jnp.allclose(dG, dG.T, atol=1e-8), "gravity(q) is not the gradient of a potential"
