@@ -287,7 +287,7 @@ def parse_override(text: str) -> tuple[str, Any]:
         if isinstance(SCHEMA[key].default, str):
             value = raw
         else:
-            raise ConfigError(key, f"cannot parse value {raw!r}; expected a TOML value like {tomli_w.dumps({'v': SCHEMA[key].default})[4:].strip()}") from None
+            raise ConfigError(key, f"cannot parse value {raw!r}; expected a TOML value like {_toml_value(SCHEMA[key].default)}") from None
     if isinstance(value, str) and raw.lower() in ("nan", "inf", "+inf", "-inf"):
         value = float(raw)
     return key, value
@@ -353,6 +353,18 @@ def _check_consistency(cfg: dict[str, Any]) -> None:
         raise ConfigError("networks.center_max", f"must be >= networks.center_min ({cfg['networks.center_min']}), got {cfg['networks.center_max']}")
 
 
+def _toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, float)):
+        return repr(v)
+    if isinstance(v, str):
+        return tomli_w.dumps({"v": v})[4:].strip()
+    if isinstance(v, list):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    raise TypeError(f"cannot render {v!r} as TOML")
+
+
 def to_toml(cfg: dict[str, Any], version: str | None = None, comments: bool = True) -> str:
     """Render a full flat scenario as TOML, grouped by section, units in comments."""
     sections: dict[str, list[str]] = {}
@@ -360,7 +372,7 @@ def to_toml(cfg: dict[str, Any], version: str | None = None, comments: bool = Tr
         if key not in cfg:
             continue
         sect, _, name = key.rpartition(".")
-        val = tomli_w.dumps({"v": cfg[key]})[4:].strip()
+        val = _toml_value(cfg[key])
         f = SCHEMA[key]
         line = f"{name} = {val}"
         if comments:

@@ -161,14 +161,6 @@ SIGNALS: dict[str, tuple[str, str]] = {
 }
 
 
-def _finite_and_bounded(tree, bound):
-    leaves = jax.tree_util.tree_leaves(tree)
-    ok = jnp.array(True)
-    for x in leaves:
-        ok = ok & jnp.all(jnp.isfinite(x)) & jnp.all(jnp.abs(x) <= bound)
-    return ok
-
-
 def init_state(m: Model):
     """Initial (plant, observer, controller) states of a run."""
     n = m.q0.shape[0]
@@ -178,43 +170,61 @@ def init_state(m: Model):
     return ps, os_, cs
 
 
+#: Signals recorded inside the loop; the others of SIGNALS are derived after it.
+_RAW = ("q", "dq", "i", "q_hat", "dq_hat", "i_hat", "X_r", "dX_r", "F_e", "F_d", "F_ref", "u", "contact",
+        "z1", "z2", "alpha", "nn_o", "nn1", "nn2", "phi_alpha")
+
+
 def control_step(m: Model, k, ps, os_, cs):
-    """One sample of the closed loop (steps 1-5 above). Returns new states and the record."""
+    """One sample of the closed loop (steps 1-5 above). Returns new states, u and the record."""
     t = k * m.dt
-    r_act = m.plant.robot
-    X = r_act.fk(ps.q)
+    X = m.plant.robot.fk(ps.q)
     F_e = wall_force(m.plant.wall, X)
     X_r, dX_r = ref_mod.position_velocity(m.reference, t)
     F_d = ref_mod.desired_force(m.reference, t, X.shape[0])
     cs2, u, out = ctrl.step(m.controller, cs, X_r, dX_r, F_d, ps.q, os_.x2, os_.x3, F_e, m.dt)
     os2, nn_o = obs.step(m.observer, os_, ps.q, u, F_e, m.dt)
     ps2 = plant_mod.rk4_step(m.plant, t, ps, u, m.dt, m.substeps)
-    r0 = m.observer.robot
-    rec = dict(
-        t=t, q=ps.q, dq=ps.dq, i=ps.i, q_hat=os_.x1, dq_hat=os_.x2, i_hat=os_.x3,
-        X=X, dX=r_act.jacobian(ps.q) @ ps.dq, X_hat=r0.fk(os_.x1), dX_hat=r0.jacobian(ps.q) @ os_.x2,
-        X_r=X_r, dX_r=dX_r, F_e=F_e, F_d=F_d, F_ref=out["F_ref"], u=u, contact=out["contact"],
-        z1=out["z1"], z2=out["z2"], alpha=out["alpha"], nn_o=nn_o, nn1=out["nn1"], nn2=out["nn2"],
-        phi_alpha=out["phi_alpha"],
-    )
+    rec = dict(q=ps.q, dq=ps.dq, i=ps.i, q_hat=os_.x1, dq_hat=os_.x2, i_hat=os_.x3, X_r=X_r, dX_r=dX_r,
+               F_e=F_e, F_d=F_d, u=u, nn_o=nn_o, **{k_: out[k_] for k_ in ("F_ref", "contact", "z1", "z2", "alpha", "nn1", "nn2", "phi_alpha")})
     return ps2, os2, cs2, u, rec
+
+
+def _healthy(ps, os_, cs, u, bound):
+    """True while every state is finite and the physical states and u are within ``bound``."""
+    small = jnp.concatenate([ps.q, ps.dq, ps.i, os_.x1, os_.x2, os_.x3, u])
+    total = jnp.sum(os_.W) + jnp.sum(cs.W1) + jnp.sum(cs.W2) + jnp.sum(cs.ds)
+    return jnp.all(jnp.abs(small) <= bound) & jnp.isfinite(total)
+
+
+def derived_signals(m: Model, raw: dict, t):
+    """Add the signals computed from recorded ones (X, dX, X_hat, dX_hat, t), vectorised over time."""
+    r_act, r0 = m.plant.robot, m.observer.robot
+    sig = dict(raw)
+    sig["t"] = t
+    sig["X"] = jax.vmap(r_act.fk)(raw["q"])
+    sig["dX"] = jax.vmap(lambda q, dq: r_act.jacobian(q) @ dq)(raw["q"], raw["dq"])
+    sig["X_hat"] = jax.vmap(r0.fk)(raw["q_hat"])
+    sig["dX_hat"] = jax.vmap(lambda q, dq: r0.jacobian(q) @ dq)(raw["q"], raw["dq_hat"])
+    return {k: sig[k] for k in SIGNALS}
 
 
 def _run(m: Model):
     B = m.weights_every
     n_blocks = -(-m.n_steps // B)
+    sizes = None
 
     def inner(carry, _):
+        nonlocal sizes
         k, ps, os_, cs, div, t_div = carry
         ps2, os2, cs2, u, rec = control_step(m, k, ps, os_, cs)
-        ok = _finite_and_bounded((ps2, os2, cs2, u), m.max_state)
-        newly = (~div) & (~ok)
-        keep = div | newly
+        bad = (~div) & (~_healthy(ps2, os2, cs2, u, m.max_state))
+        keep = div | bad
         sel = lambda a, b: jax.tree_util.tree_map(lambda x, y: jnp.where(keep, x, y), a, b)
-        ps3, os3, cs3 = sel(ps, ps2), sel(os_, os2), sel(cs, cs2)
-        t_div = jnp.where(newly, k * m.dt, t_div)
-        rec = {name: (v if name == "t" else jnp.where(div, jnp.nan, v)) for name, v in rec.items()}
-        return (k + 1, ps3, os3, cs3, keep, t_div), rec
+        t_div = jnp.where(bad, k * m.dt, t_div)
+        sizes = [(name, rec[name].shape) for name in _RAW]
+        flat = jnp.concatenate([jnp.ravel(rec[name]) for name in _RAW])
+        return (k + 1, sel(ps, ps2), sel(os_, os2), sel(cs, cs2), keep, t_div), flat
 
     def outer(carry, _):
         carry, recs = jax.lax.scan(inner, carry, None, length=B, unroll=UNROLL)
@@ -223,11 +233,20 @@ def _run(m: Model):
 
     ps, os_, cs = init_state(m)
     carry0 = (jnp.zeros((), jnp.int64), ps, os_, cs, jnp.array(False), jnp.array(jnp.nan))
-    carry, (recs, weights) = jax.lax.scan(outer, carry0, None, length=n_blocks)
-    recs = jax.tree_util.tree_map(lambda x: x.reshape((n_blocks * B,) + x.shape[2:])[: m.n_steps], recs)
+    carry, (flat, weights) = jax.lax.scan(outer, carry0, None, length=n_blocks)
+    flat = flat.reshape((n_blocks * B, -1))[: m.n_steps]
+    t = jnp.arange(m.n_steps) * m.dt
+    diverged, t_div = carry[4], carry[5]
+    # samples at and after a divergence are NaN (the states were frozen there)
+    flat = jnp.where((diverged & (t >= t_div))[:, None], jnp.nan, flat)
+    raw, i0 = {}, 0
+    for name, shape in sizes:
+        size = int(np.prod(shape))
+        raw[name] = flat[:, i0 : i0 + size].reshape((m.n_steps,) + shape)
+        i0 += size
     weights["t"] = (jnp.arange(1, n_blocks + 1) * B) * m.dt
     final = dict(plant=carry[1], observer=carry[2], controller=carry[3])
-    return recs, weights, carry[4], carry[5], final
+    return derived_signals(m, raw, t), weights, diverged, t_div, final
 
 
 _run_jit = jax.jit(_run)

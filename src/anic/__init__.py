@@ -1,0 +1,19 @@
+"""anic: observer-based adaptive neural impedance control of electrically driven robot manipulators.
+
+The public API (everything the ``anic`` command does is available from here):
+
+- scenarios: :func:`resolve`, :func:`load_scenario`, :data:`SCHEMA`, :data:`FIXES`, :class:`ConfigError`
+- numerics: :func:`build`, :func:`simulate`, :func:`simulate_batch`, :func:`stack`, :data:`SIGNALS`
+- runs: :func:`run`, :func:`write_run`, :func:`read_run`, :class:`RunResult`, :func:`compute_metrics`
+- robots: :class:`Planar2`, :func:`check_robot`
+"""
+
+__version__ = "0.1.0"
+
+from .config import FIXES as FIXES, PRESETS as PRESETS, SCHEMA as SCHEMA
+from .config import ConfigError as ConfigError, load_scenario as load_scenario, resolve as resolve, to_toml as to_toml
+from .engine import SIGNALS as SIGNALS, Model as Model, build as build, simulate as simulate
+from .engine import simulate_batch as simulate_batch, stack as stack
+from .metrics import METRICS as METRICS, compute as compute_metrics
+from .robots import Planar2 as Planar2, check_robot as check_robot
+from .rundir import RunResult as RunResult, run as run, read as read_run, write as write_run

@@ -1,0 +1,122 @@
+"""The ``anic`` command: a thin layer over the Python API.
+
+    anic run PRESET|FILE.toml [--out DIR] [--variant corrected|as_printed] [--set KEY=VALUE]... [--no-figures]
+    anic config PRESET|FILE.toml [--variant ...] [--set KEY=VALUE]...
+    anic presets
+
+Exit status: 0 success, 2 bad input (one line naming the key), 3 the run diverged.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from pathlib import Path
+
+from . import __version__
+from .config import PRESETS, ConfigError, parse_override, resolve, to_toml
+
+_PRESET_DOCS = {
+    "case1": "Sec. 5.2 Case 1: circle, constant force F_d = 50 N (Figs. 1-7)",
+    "case2": "Sec. 5.2 Case 2: circle, F_d = 50 + 20 sin(2t) N (Figs. 8-14)",
+    "case3": "Sec. 5.2 Case 3: lemniscate (Eq. 87 reconstructed), larger disturbances (Figs. 15-21)",
+}
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, exit 2, no traceback
+        self.exit(2, f"anic: error: {message}\n")
+
+
+def _log(msg: str) -> None:
+    print(f"anic: {msg}", file=sys.stderr, flush=True)
+
+
+def enable_compilation_cache() -> None:
+    """Persistent XLA cache (``$ANIC_CACHE_DIR`` or ~/.cache/anic/jax): repeated runs skip compiling."""
+    import jax
+
+    d = os.environ.get("ANIC_CACHE_DIR", str(Path.home() / ".cache" / "anic" / "jax"))
+    if d.lower() in ("", "0", "off", "none"):
+        return
+    jax.config.update("jax_compilation_cache_dir", d)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+
+
+def _overrides(items: list[str]) -> dict:
+    return dict(parse_override(s) for s in items)
+
+
+def _case_of(source: str) -> str | None:
+    return source if source in PRESETS else None
+
+
+def cmd_run(a) -> int:
+    from .rundir import run, write
+
+    cfg = resolve(a.scenario, _overrides(a.set), a.variant)
+    enable_compilation_cache()
+    name = Path(a.scenario).stem
+    out = Path(a.out) if a.out else Path("out") / (name if not a.variant or a.variant == "corrected" else f"{name}_{a.variant}")
+    res = run(config=cfg, log=_log)
+    write(res, out, figures=not a.no_figures, case=_case_of(a.scenario), log=_log)
+    m = res.metrics
+    keys = ["rms_pos_err_free_m", "rms_force_err_contact_N", "max_abs_force_err_contact_N", "peak_contact_force_N",
+            "rms_vel_obs_err_rad_s", "rms_current_obs_err_A", "max_abs_voltage_V", "wall_time_s", "compile_time_s"]
+    print(json.dumps({k: m[k] for k in keys}, indent=2))
+    _log(f"wrote {out}/ (metrics.json, config.toml, timeseries.csv, timeseries.npz{', figures/' if not a.no_figures else ''})")
+    if m["diverged"]:
+        _log(f"the run DIVERGED at t = {m['diverged_at_s']:.3f} s ({res.variant} variant); data up to then is in {out}/")
+        return 3
+    return 0
+
+
+def cmd_config(a) -> int:
+    cfg = resolve(a.scenario, _overrides(a.set), a.variant)
+    sys.stdout.write(to_toml(cfg, version=__version__))
+    return 0
+
+
+def cmd_presets(a) -> int:
+    for p in PRESETS:
+        print(f"{p:8s} {_PRESET_DOCS[p]}")
+    return 0
+
+
+def parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="anic", description="Observer-based adaptive neural impedance control of electrically driven robot manipulators.")
+    p.add_argument("--version", action="version", version=f"anic {__version__}")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    def scenario_args(sp):
+        sp.add_argument("scenario", help="preset name (see `anic presets`) or path to a scenario .toml")
+        sp.add_argument("--variant", choices=["corrected", "as_printed"], default=None,
+                        help="corrected (default: all fixes of docs/paper-deviations.md) or as_printed")
+        sp.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help="override a scenario key, e.g. --set environment.x_e=1.2 (repeatable)")
+
+    r = sub.add_parser("run", help="simulate a scenario and write a run directory")
+    scenario_args(r)
+    r.add_argument("--out", help="output directory (default: out/<scenario>)")
+    r.add_argument("--no-figures", action="store_true", help="skip the figures")
+    r.set_defaults(func=cmd_run)
+    c = sub.add_parser("config", help="print the fully resolved scenario as TOML (every key, units in comments)")
+    scenario_args(c)
+    c.set_defaults(func=cmd_config)
+    sub.add_parser("presets", help="list the presets").set_defaults(func=cmd_presets)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    a = parser().parse_args(argv)
+    try:
+        return a.func(a)
+    except ConfigError as e:
+        print(f"anic: error: {e}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

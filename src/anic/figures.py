@@ -1,0 +1,353 @@
+"""The paper's figure set for one run (Sec. 5.2, Figs. 1-7 / 8-14 / 15-21), with matplotlib.
+
+:func:`make_figures` takes the recorded signals and network weights of one
+:func:`anic.engine.simulate` run plus its resolved scenario and writes seven figures:
+
+=====  ====================  =========================================================
+ n+0   ``positions``         (a) x, (b) y of the end-effector: desired, observed, actual
+ n+1   ``position_errors``   X_r - X_hat (observed) and X_r - X (actual), x and y
+ n+2   ``velocity_errors``   dX_r - dX_hat (observed) and dX_r - dX (actual), x and y
+ n+3   ``current_errors``    observer current estimation error i - i_hat, joints 1, 2
+ n+4   ``force``             (a) F_d, F_e (and F_ref) in x, (b) F_d - F_e; contact shaded
+ n+5   ``workspace``         y over x of X_r and X with the wall x = x_e
+ n+6   ``weights``           every element of W_o, W1, W2 over time
+=====  ====================  =========================================================
+
+n is ``first_figure`` (1 for Case 1, 8 for Case 2, 15 for Case 3). Samples after a
+divergence are NaN: the lines simply end there, the time axes still span the whole run,
+a dotted vertical line marks the divergence and the suptitle says when it happened.
+Long signals are decimated for plotting by keeping each block's minimum and maximum, so
+peaks and chattering envelopes survive. Only the Agg backend is used; every figure is
+closed after it is saved.
+"""
+
+from __future__ import annotations
+
+import pathlib
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg", force=False)
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.collections import PolyCollection  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
+
+__all__ = ["make_figures", "FIGURE_NAMES", "variant_name", "divergence_time", "decimate"]
+
+#: File-name stems of the seven figures, in the paper's order.
+FIGURE_NAMES: tuple[str, ...] = (
+    "positions",
+    "position_errors",
+    "velocity_errors",
+    "current_errors",
+    "force",
+    "workspace",
+    "weights",
+)
+
+#: Maximum number of points drawn per line (min/max decimation above this).
+MAX_POINTS = 5000
+
+_C_DES, _C_OBS, _C_ACT, _C_REF = "k", "tab:blue", "tab:red", "tab:green"
+_CONTACT_COLOR = "0.85"
+
+
+# --------------------------------------------------------------------------- helpers
+
+
+def variant_name(cfg: dict[str, Any]) -> str:
+    """``"corrected"`` if every ``fixes.*`` flag is True, ``"as_printed"`` if all False, else ``"custom"``."""
+    flags = [bool(v) for k, v in cfg.items() if k.startswith("fixes.")]
+    if flags and all(flags):
+        return "corrected"
+    if flags and not any(flags):
+        return "as_printed"
+    return "custom"
+
+
+def divergence_time(sig: dict[str, np.ndarray]) -> float | None:
+    """Time of the first sample whose joint position is NaN, or None if the run stayed finite."""
+    q = np.asarray(sig["q"])
+    bad = ~np.isfinite(q.reshape(q.shape[0], -1)).all(axis=1)
+    if not bad.any():
+        return None
+    return float(np.asarray(sig["t"])[int(np.argmax(bad))])
+
+
+def decimate(t: np.ndarray, y: np.ndarray, max_points: int = MAX_POINTS) -> tuple[np.ndarray, np.ndarray]:
+    """Reduce a line (t, y) to at most about ``max_points`` points, keeping each block's min and max.
+
+    NaNs are kept where a block is all NaN (so a line still ends at a divergence); the
+    first and last samples are always kept.
+    """
+    t = np.asarray(t)
+    y = np.asarray(y, dtype=float)
+    n = y.shape[0]
+    if n <= max_points:
+        return t, y
+    nb = max(max_points // 2 - 1, 1)
+    bs = n // nb
+    m = nb * bs
+    blk = y[:m].reshape(nb, bs)
+    nan = np.isnan(blk)
+    lo = np.argmin(np.where(nan, np.inf, blk), axis=1)
+    hi = np.argmax(np.where(nan, -np.inf, blk), axis=1)
+    start = np.arange(nb) * bs
+    extra = [0, n - 1]
+    if m < n:  # the remainder after the last full block
+        tail = y[m:]
+        if np.isfinite(tail).any():
+            extra += [m + int(np.nanargmin(tail)), m + int(np.nanargmax(tail))]
+    idx = np.concatenate([start + lo, start + hi, extra])
+    idx = np.unique(idx)  # sorted, duplicates (flat blocks) removed
+    return t[idx], y[idx]
+
+
+def _stride(n: int, max_points: int = MAX_POINTS) -> np.ndarray:
+    """Indices of a simple stride through n samples, last sample included."""
+    step = max(1, int(np.ceil(n / max_points)))
+    idx = np.arange(0, n, step)
+    if idx[-1] != n - 1:
+        idx = np.append(idx, n - 1)
+    return idx
+
+
+def _line(ax, t, y, **kw):
+    ax.plot(*decimate(t, y), **kw)
+
+
+def _intervals(mask: np.ndarray, t: np.ndarray) -> list[tuple[float, float]]:
+    """[start, end) time intervals where ``mask`` is True (end = next sample's time)."""
+    mask = np.asarray(mask, dtype=bool)
+    if not mask.any():
+        return []
+    d = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
+    starts = np.flatnonzero(d == 1)
+    ends = np.flatnonzero(d == -1)  # exclusive sample index
+    dt = float(t[1] - t[0]) if t.shape[0] > 1 else 0.0
+    t_end = np.append(t, t[-1] + dt)
+    return [(float(t[s]), float(t_end[e])) for s, e in zip(starts, ends)]
+
+
+def _shade(ax, spans: list[tuple[float, float]], label: str | None = None):
+    """Shade time spans over the full height of ``ax`` (one collection, however many spans)."""
+    if not spans:
+        return
+    verts = [[(a, 0.0), (b, 0.0), (b, 1.0), (a, 1.0)] for a, b in spans]
+    pc = PolyCollection(verts, facecolors=_CONTACT_COLOR, edgecolors="none", alpha=0.6,
+                        transform=ax.get_xaxis_transform(), zorder=0, label=label)
+    ax.add_collection(pc, autolim=False)
+
+
+def _finish_time_axes(axes, t: np.ndarray, t_div: float | None, xlabel: bool = True):
+    t0, t1 = float(t[0]), float(t[-1])
+    for ax in axes:
+        ax.set_xlim(t0, t1 if t1 > t0 else t0 + 1.0)
+        ax.grid(True, lw=0.4, alpha=0.5)
+        if t_div is not None:
+            ax.axvline(t_div, color="0.3", ls=":", lw=1.0)
+    if xlabel:
+        axes[-1].set_xlabel("time (s)")
+
+
+def _suptitle(fig: Figure, num: int, what: str, case: str, variant: str, t_div: float | None):
+    s = f"Fig. {num}: {what} — {case}, {variant}"
+    if t_div is not None:
+        s += f" (diverged at t = {t_div:.3f} s)"
+    fig.suptitle(s, fontsize=11)
+
+
+def _save(fig: Figure, path: pathlib.Path, dpi: int) -> pathlib.Path:
+    try:
+        fig.savefig(path, dpi=dpi)
+    finally:
+        plt.close(fig)
+    return path
+
+
+def _new(nrows: int, *, height: float = 2.6, sharex: bool = True):
+    fig, axes = plt.subplots(nrows, 1, figsize=(8.0, 0.9 + height * nrows), sharex=sharex,
+                             squeeze=False, layout="constrained")
+    return fig, list(axes[:, 0])
+
+
+# --------------------------------------------------------------------------- figures
+
+
+def _fig_positions(sig, ctx):
+    t = sig["t"]
+    fig, axes = _new(2)
+    for j, (ax, ax_name) in enumerate(zip(axes, "xy")):
+        _line(ax, t, sig["X_r"][:, j], color=_C_DES, lw=1.6, label=f"desired ${ax_name}_r$")
+        _line(ax, t, sig["X_hat"][:, j], color=_C_OBS, lw=1.0, ls="--", label=f"observed $\\hat{{{ax_name}}}$")
+        _line(ax, t, sig["X"][:, j], color=_C_ACT, lw=0.9, label=f"actual ${ax_name}$")
+        ax.set_ylabel(f"{ax_name} (m)")
+        ax.set_title(f"({'ab'[j]}) position tracking in the {ax_name} direction", fontsize=10)
+        ax.legend(loc="upper right", fontsize=8)
+    if ctx["x_e"] is not None:
+        axes[0].axhline(ctx["x_e"], color="0.5", lw=0.8, ls="-.", label="wall $x_e$")
+        axes[0].legend(loc="upper right", fontsize=8)
+    _finish_time_axes(axes, t, ctx["t_div"])
+    return fig, "end-effector positions"
+
+
+def _fig_errors(sig, ctx, ref, obs, act, unit, quantity, sym):
+    t = sig["t"]
+    fig, axes = _new(2)
+    for j, (ax, ax_name) in enumerate(zip(axes, "xy")):
+        e_obs = sig[ref][:, j] - sig[obs][:, j]
+        e_act = sig[ref][:, j] - sig[act][:, j]
+        _line(ax, t, e_obs, color=_C_OBS, lw=1.0, ls="--", label=f"observed {sym[0]}")
+        _line(ax, t, e_act, color=_C_ACT, lw=0.9, label=f"actual {sym[1]}")
+        ax.axhline(0.0, color="0.5", lw=0.5)
+        ax.set_ylabel(f"{ax_name} error ({unit})")
+        ax.set_title(f"({'ab'[j]}) {quantity} errors in the {ax_name} direction", fontsize=10)
+        ax.legend(loc="best", fontsize=8)
+    _finish_time_axes(axes, t, ctx["t_div"])
+    return fig, f"{quantity} errors"
+
+
+def _fig_position_errors(sig, ctx):
+    return _fig_errors(sig, ctx, "X_r", "X_hat", "X", "m", "position",
+                       ("$X_r - \\hat{X}$", "$X_r - X$"))
+
+
+def _fig_velocity_errors(sig, ctx):
+    return _fig_errors(sig, ctx, "dX_r", "dX_hat", "dX", "m/s", "velocity",
+                       ("$\\dot{X}_r - \\dot{\\hat{X}}$", "$\\dot{X}_r - \\dot{X}$"))
+
+
+def _fig_current_errors(sig, ctx):
+    t = sig["t"]
+    fig, axes = _new(2)
+    for j, ax in enumerate(axes):
+        e = sig["i"][:, j] - sig["i_hat"][:, j]
+        _line(ax, t, e, color=_C_OBS, lw=0.9, label=f"current estimation error $I_{j + 1} - \\hat{{I}}_{j + 1}$")
+        ax.axhline(0.0, color="0.5", lw=0.5)
+        ax.set_ylabel(f"joint {j + 1} (A)")
+        ax.set_title(f"({'ab'[j]}) current estimation error I − Î of joint {j + 1}", fontsize=10)
+        ax.legend(loc="upper right", fontsize=8)
+    if not ctx["motor_model"]:
+        axes[0].text(0.01, 0.97, "note: as printed, x̂3 is a lumped acceleration, not a current",
+                     transform=axes[0].transAxes, va="top", fontsize=8, color="0.3")
+    _finish_time_axes(axes, t, ctx["t_div"])
+    return fig, "armature current estimation errors"
+
+
+def _fig_force(sig, ctx):
+    t = sig["t"]
+    fig, axes = _new(2)
+    spans = _intervals(np.nan_to_num(sig["contact"][:, 0]) == 1, t)
+    a, b = axes
+    _shade(a, spans, label="contact (x)")
+    _shade(b, spans)
+    _line(a, t, sig["F_d"][:, 0], color=_C_DES, lw=1.6, label="desired $F_d$")
+    _line(a, t, sig["F_e"][:, 0], color=_C_ACT, lw=0.9, label="measured $F_e$")
+    _line(a, t, sig["F_ref"][:, 0], color=_C_REF, lw=0.7, ls="--", label="controller $F_{ref}$")
+    a.set_ylabel("$F_x$ (N)")
+    a.set_title("(a) force on the end-effector in the x direction", fontsize=10)
+    a.legend(loc="lower right", fontsize=8)
+    _line(b, t, sig["F_d"][:, 0] - sig["F_e"][:, 0], color=_C_ACT, lw=0.9, label="$F_d - F_e$")
+    b.axhline(0.0, color="0.5", lw=0.5)
+    b.set_ylabel("force error (N)")
+    b.set_title("(b) force error in the x direction", fontsize=10)
+    b.legend(loc="upper right", fontsize=8)
+    _finish_time_axes(axes, t, ctx["t_div"])
+    return fig, "contact force"
+
+
+def _fig_workspace(sig, ctx):
+    fig, axes = _new(1, height=5.6, sharex=False)
+    ax = axes[0]
+    n = sig["t"].shape[0]
+    idx = _stride(n)
+    Xr, X = sig["X_r"][idx], sig["X"][idx]
+    ax.plot(Xr[:, 0], Xr[:, 1], color=_C_DES, lw=1.6, label="desired $X_r$")
+    ax.plot(X[:, 0], X[:, 1], color=_C_ACT, lw=0.9, label="actual $X$")
+    ok = np.isfinite(X).all(axis=1)
+    if ok.any():
+        x0 = X[np.argmax(ok)]
+        ax.plot(*x0, "o", color=_C_ACT, ms=4, label="start")
+        if ctx["t_div"] is not None:
+            x_last = X[len(ok) - 1 - int(np.argmax(ok[::-1]))]
+            ax.plot(*x_last, "x", color=_C_ACT, ms=7, label="last finite sample")
+    if ctx["x_e"] is not None:
+        ax.axvline(ctx["x_e"], color="0.4", lw=1.4, ls="-.", label=f"wall $x_e$ = {ctx['x_e']:g} m")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.grid(True, lw=0.4, alpha=0.5)
+    ax.legend(loc="best", fontsize=8)
+    ax.set_title("position tracking of the end-effector", fontsize=10)
+    return fig, "workspace path"
+
+
+def _fig_weights(weights, ctx, t_sig):
+    fig, axes = _new(3)
+    tw = np.asarray(weights["t"])
+    for ax, key, lab in zip(axes, ("W_o", "W1", "W2"), ("$\\hat{W}_o$", "$\\hat{W}_1$", "$\\hat{W}_2$")):
+        w = np.asarray(weights[key], dtype=float)
+        w2d = w.reshape(w.shape[0], -1)
+        if ctx["t_div"] is not None:  # the engine freezes the states at a divergence: hide the frozen tail
+            w2d = np.where((tw > ctx["t_div"])[:, None], np.nan, w2d)
+        if w2d.shape[0] > MAX_POINTS:
+            idx = _stride(w2d.shape[0])
+            tt, w2d = tw[idx], w2d[idx]
+        else:
+            tt = tw
+        ax.plot(tt, w2d, lw=0.5)
+        ax.set_ylabel(f"{lab} (-)")
+        ax.set_title(f"{key}: {w2d.shape[1]} elements ({' × '.join(map(str, w.shape[1:]))})", fontsize=10)
+    _finish_time_axes(axes, t_sig, ctx["t_div"])
+    return fig, "weights of the neural networks"
+
+
+# --------------------------------------------------------------------------- public
+
+
+def make_figures(sig: dict, weights: dict, cfg: dict, out_dir, *, case: str = "case1",
+                 first_figure: int = 1, fmt: str = "png", dpi: int = 110) -> list[pathlib.Path]:
+    """Write the paper's seven figures of one run into ``out_dir`` and return their paths.
+
+    ``sig`` and ``weights`` are the first two results of :func:`anic.engine.simulate`
+    (JAX or NumPy arrays), ``cfg`` the resolved scenario. Files are named
+    ``fig{NN}_{name}.{fmt}`` with NN = ``first_figure`` ... ``first_figure + 6`` (the
+    paper's figure numbers: Case 1 -> 1-7, Case 2 -> 8-14, Case 3 -> 15-21).
+    """
+    out = pathlib.Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    sig = {k: np.asarray(v, dtype=float) for k, v in sig.items()}
+    weights = {k: np.asarray(v, dtype=float) for k, v in weights.items()}
+    t_div = divergence_time(sig)
+    variant = variant_name(cfg)
+    x_e = cfg.get("environment.x_e")
+    ctx = {
+        "t_div": t_div,
+        "x_e": None if x_e is None else float(x_e),
+        "motor_model": bool(cfg.get("fixes.observer_motor_model", True)),
+    }
+    builders = (
+        lambda: _fig_positions(sig, ctx),
+        lambda: _fig_position_errors(sig, ctx),
+        lambda: _fig_velocity_errors(sig, ctx),
+        lambda: _fig_current_errors(sig, ctx),
+        lambda: _fig_force(sig, ctx),
+        lambda: _fig_workspace(sig, ctx),
+        lambda: _fig_weights(weights, ctx, sig["t"]),
+    )
+    paths = []
+    for k, (name, build) in enumerate(zip(FIGURE_NAMES, builders)):
+        num = first_figure + k
+        before = set(plt.get_fignums())
+        try:
+            fig, what = build()
+        except BaseException:
+            for n in set(plt.get_fignums()) - before:  # no half-built figure left open
+                plt.close(n)
+            raise
+        _suptitle(fig, num, what, case, variant, t_div)
+        paths.append(_save(fig, out / f"fig{num:02d}_{name}.{fmt}", dpi))
+    return paths

@@ -1,0 +1,30 @@
+"""Shared test setup: float64 JAX and a short Case-1 scenario.
+
+Importing :mod:`anic` imports :mod:`anic.engine`, which enables ``jax_enable_x64``;
+we set it again here so that every test file sees float64 whatever it imports first.
+"""
+
+from __future__ import annotations
+
+import jax
+import pytest
+
+import anic  # noqa: F401  (enables x64 on import of anic.engine)
+from anic.config import resolve
+
+jax.config.update("jax_enable_x64", True)
+
+#: Every simulating test uses this duration, so the closed loop is compiled only once
+#: per session (compilation is keyed on duration/dt and the static flags).
+SHORT_DURATION = 2.0
+
+
+@pytest.fixture(scope="session")
+def case1_short_cfg() -> dict:
+    """Case 1 resolved with ``simulation.duration = 2.0`` (a fresh copy is made by ``case1_short``)."""
+    return resolve("case1", {"simulation.duration": SHORT_DURATION})
+
+
+@pytest.fixture
+def case1_short(case1_short_cfg) -> dict:
+    return dict(case1_short_cfg)

@@ -1,0 +1,234 @@
+"""The ``anic`` command: exit codes, one-line errors, ``presets``, ``config`` and a short ``run``."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import os
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import anic
+from anic import metrics as metrics_mod
+from anic.cli import main
+from anic.config import FIXES, PRESETS, SCHEMA, resolve
+from anic.engine import SIGNALS
+
+from conftest import SHORT_DURATION
+
+METRIC_KEYS = [
+    "rms_pos_err_free_m", "rms_force_err_contact_N", "max_abs_force_err_contact_N", "rms_y_err_contact_m",
+    "peak_contact_force_N", "contact_time_s", "rms_vel_obs_err_rad_s", "rms_current_obs_err_A",
+    "max_abs_voltage_V", "max_abs_current_A", "diverged", "diverged_at_s", "wall_time_s", "compile_time_s",
+]
+
+
+def _call(argv):
+    """Run ``main(argv)`` in-process; returns (exit status, stdout, stderr)."""
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            rc = main(argv)
+        except SystemExit as e:  # argparse errors
+            rc = e.code
+    return rc, out.getvalue(), err.getvalue()
+
+
+@pytest.fixture(autouse=True)
+def _no_persistent_cache(monkeypatch):
+    monkeypatch.setenv("ANIC_CACHE_DIR", "off")
+
+
+# --------------------------------------------------------------------------- bad input
+
+# argv (with OUT standing for an output directory) -> text that the one error line must contain
+BAD_ARGS = {
+    "unknown_key": (["config", "case1", "--set", "simulation.duratoin=2"], "simulation.duratoin"),
+    "did_you_mean": (["config", "case1", "--set", "environment.xe=1.2"], "environment.x_e"),
+    "negative_mass": (["config", "case1", "--set", "plant.actual.m1=-1"], "plant.actual.m1"),
+    "string_for_float": (["config", "case2", "--set", "environment.K_e=stiff"], "environment.K_e"),
+    "wrong_length": (["run", "case1", "--set", "initial.q=[1.0]", "--out", "OUT"], "initial.q"),
+    "nan": (["run", "case1", "--set", "environment.x_e=nan", "--out", "OUT"], "environment.x_e"),
+    "zero_dt": (["run", "case1", "--set", "simulation.dt=0", "--out", "OUT"], "simulation.dt"),
+    "dt_above_duration": (["run", "case1", "--set", "simulation.duration=0.1", "--set", "simulation.dt=0.5", "--out", "OUT"], "simulation.dt"),
+    "missing_equals": (["run", "case1", "--set", "environment.x_e", "--out", "OUT"], "environment.x_e"),
+    "unknown_preset": (["run", "case7", "--out", "OUT"], "case7"),
+    "bad_variant": (["run", "case1", "--variant", "printed", "--out", "OUT"], "--variant"),
+    "no_scenario": (["run"], "scenario"),
+    "no_command": ([], "command"),
+}
+
+
+@pytest.mark.parametrize("name", list(BAD_ARGS))
+def test_bad_input_one_line_exit_2_nothing_written(name, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # a default out/ would appear here
+    argv, text = BAD_ARGS[name]
+    out_dir = tmp_path / "run_out"
+    argv = [str(out_dir) if a == "OUT" else a for a in argv]
+    rc, out, err = _call(argv)
+    assert rc == 2
+    assert out == ""
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert text in lines[0] and lines[0].startswith("anic: error:")
+    assert "Traceback" not in err
+    assert not out_dir.exists()
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_bad_input_via_subprocess(tmp_path):
+    """The real process: one stderr line naming the key, status 2, no traceback, no output dir."""
+    out_dir = tmp_path / "o"
+    env = {**os.environ, "ANIC_CACHE_DIR": "off"}
+    p = subprocess.run([sys.executable, "-m", "anic.cli", "run", "case1", "--set", "environment.K_e=-5", "--out", str(out_dir)],
+                       capture_output=True, text=True, env=env, cwd=tmp_path, timeout=120)
+    assert p.returncode == 2
+    assert p.stdout == ""
+    assert len(p.stderr.strip().splitlines()) == 1 and "environment.K_e" in p.stderr
+    assert "Traceback" not in p.stderr
+    assert not out_dir.exists()
+
+
+def test_entry_point_script(tmp_path):
+    """The installed ``anic`` script (pyproject [project.scripts]) lists the presets."""
+    script = Path(sys.executable).with_name("anic")
+    if not script.exists():
+        pytest.skip("no anic script next to the interpreter")
+    p = subprocess.run([str(script), "presets"], capture_output=True, text=True, timeout=120,
+                       env={**os.environ, "ANIC_CACHE_DIR": "off"})
+    assert p.returncode == 0, p.stderr
+    assert [line.split()[0] for line in p.stdout.splitlines()] == list(PRESETS)
+
+
+# --------------------------------------------------------------------------- presets, config
+
+def test_presets_lists_the_three_cases():
+    rc, out, err = _call(["presets"])
+    assert rc == 0 and err == ""
+    names = [line.split()[0] for line in out.splitlines() if line.strip()]
+    assert names == ["case1", "case2", "case3"]
+
+
+def test_config_prints_parseable_full_toml():
+    rc, out, err = _call(["config", "case2"])
+    assert rc == 0 and err == ""
+    data = tomllib.loads(out)
+    assert data["force"]["amplitude"] == 20.0
+    assert data["anic_version"] == anic.__version__
+    assert data["environment"]["x_e"] == resolve("case2")["environment.x_e"]
+    n_values = sum(1 for line in out.splitlines() if " = " in line and not line.startswith("anic_version"))
+    assert n_values == len(SCHEMA)
+
+
+def test_config_applies_set_and_variant():
+    rc, out, _ = _call(["config", "case1", "--variant", "as_printed", "--set", "environment.x_e=1.2",
+                        "--set", "reference.path=lemniscate"])
+    assert rc == 0
+    data = tomllib.loads(out)
+    assert data["environment"]["x_e"] == 1.2 and data["reference"]["path"] == "lemniscate"
+    assert set(data["fixes"]) == set(FIXES) and not any(data["fixes"].values())
+
+
+def test_config_of_a_file(tmp_path):
+    p = tmp_path / "s.toml"
+    p.write_text('base = "case3"\n[force]\nF_d = 40.0\n')
+    rc, out, _ = _call(["config", str(p)])
+    assert rc == 0
+    data = tomllib.loads(out)
+    assert data["force"]["F_d"] == 40.0 and data["reference"]["path"] == "lemniscate"
+
+
+# --------------------------------------------------------------------------- a short run
+
+RUN_SET = f"simulation.duration={SHORT_DURATION}"
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory):
+    out = tmp_path_factory.mktemp("cli") / "case1_short"
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("ANIC_CACHE_DIR", "off")
+        rc, stdout, stderr = _call(["run", "case1", "--set", RUN_SET, "--no-figures", "--out", str(out)])
+    return dict(rc=rc, stdout=stdout, stderr=stderr, out=out)
+
+
+def test_run_exits_0_and_writes_the_run_directory(run_dir):
+    assert run_dir["rc"] == 0, run_dir["stderr"]
+    out = run_dir["out"]
+    for f in ("metrics.json", "config.toml", "timeseries.csv", "timeseries.npz"):
+        assert (out / f).is_file(), f
+    assert not (out / "figures").exists()  # --no-figures
+    assert "Traceback" not in run_dir["stderr"]
+    # stdout is a JSON summary that agrees with metrics.json
+    summary = json.loads(run_dir["stdout"])
+    m = json.loads((out / "metrics.json").read_text())
+    assert summary and all(m[k] == v for k, v in summary.items())
+
+
+def test_run_metrics_json(run_dir):
+    m = json.loads((run_dir["out"] / "metrics.json").read_text())
+    missing = [k for k in METRIC_KEYS if k not in m]
+    assert not missing
+    assert m["diverged"] is False and m["diverged_at_s"] is None
+    assert m["wall_time_s"] > 0 and m["compile_time_s"] >= 0
+    for k in ("rms_vel_obs_err_rad_s", "rms_current_obs_err_A", "max_abs_voltage_V", "max_abs_current_A"):
+        assert isinstance(m[k], float) and np.isfinite(m[k]) and m[k] >= 0, k
+    # the metrics are those of the written time series
+    d = np.load(run_dir["out"] / "timeseries.npz")
+    late = d["t"] >= metrics_mod.OBSERVER_AFTER_S
+    np.testing.assert_allclose(m["max_abs_voltage_V"], np.abs(d["u"][late]).max(), rtol=1e-12)
+    np.testing.assert_allclose(m["max_abs_current_A"], np.abs(d["i"][late]).max(), rtol=1e-12)
+    np.testing.assert_allclose(m["peak_contact_force_N"], np.abs(d["F_e"][:, 0]).max(), rtol=1e-12, atol=0)
+    np.testing.assert_allclose(m["contact_time_s"], np.sum(d["contact"][:, 0] > 0.5) * 0.001, rtol=1e-12)
+    e = d["dq"][late] - d["dq_hat"][late]
+    np.testing.assert_allclose(m["rms_vel_obs_err_rad_s"], np.sqrt(np.mean(np.sum(e**2, axis=1))), rtol=1e-10)
+    if m["contact_time_s"] < metrics_mod.CONTACT_SETTLE_S:  # no settled contact window
+        assert m["rms_force_err_contact_N"] is None and m["rms_y_err_contact_m"] is None
+
+
+def test_run_config_toml_re_resolves(run_dir):
+    path = run_dir["out"] / "config.toml"
+    data = tomllib.loads(path.read_text())
+    assert data["anic_version"] == anic.__version__
+    assert resolve(path) == resolve("case1", {"simulation.duration": SHORT_DURATION})
+
+
+def test_run_timeseries(run_dir):
+    out = run_dir["out"]
+    n = int(round(SHORT_DURATION / 0.001))
+    with open(out / "timeseries.csv") as f:
+        header = f.readline().strip().split(",")
+    assert header[0] == "t" and {"q_1", "q_2", "F_e_1", "u_2", "i_hat_1", "X_r_2"} <= set(header)
+    assert len(header) == len(set(header))
+    table = np.loadtxt(out / "timeseries.csv", delimiter=",", skiprows=1)
+    assert table.shape == (n, len(header))
+    np.testing.assert_allclose(table[:, 0], np.arange(n) * 0.001, atol=1e-12)
+    d = np.load(out / "timeseries.npz")
+    assert set(SIGNALS) <= set(d.files)
+    assert any(k.startswith("weights_") for k in d.files)
+    for name in SIGNALS:
+        assert d[name].shape[0] == n, name
+    # the CSV columns are the npz signals (printed with 10 significant digits)
+    col = {h: j for j, h in enumerate(header)}
+    for name in ("q", "u", "F_e", "dq_hat"):
+        for k in range(d[name].shape[1]):
+            np.testing.assert_allclose(table[:, col[f"{name}_{k + 1}"]], d[name][:, k], rtol=1e-9, atol=1e-12)
+    assert np.all(np.isfinite(d["q"]))
+
+
+def test_run_divergence_exits_3(tmp_path):
+    """A divergence bound below |q(0)| stops the run at once: exit 3, data still written.
+    (Same duration as the other run, so no recompilation.)"""
+    out = tmp_path / "div"
+    rc, _, err = _call(["run", "case1", "--set", RUN_SET, "--set", "simulation.max_state=0.001", "--no-figures",
+                        "--out", str(out)])
+    assert rc == 3, err
+    assert "DIVERGED" in err and "Traceback" not in err
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["diverged"] is True and m["diverged_at_s"] == 0.0

@@ -1,0 +1,216 @@
+"""Scenario schema, presets, TOML round trip, overrides and the validation errors."""
+
+from __future__ import annotations
+
+import math
+import tomllib
+
+import pytest
+
+from anic.config import FIXES, PRESETS, SCHEMA, ConfigError, load_scenario, parse_override, resolve, to_toml
+
+
+def _flatten(d, prefix=""):
+    out = {}
+    for k, v in d.items():
+        if isinstance(v, dict):
+            out.update(_flatten(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
+
+
+def _set(*items, source="case1"):
+    """resolve() with ``--set``-style overrides, exactly as the command line does it."""
+    return resolve(source, dict(parse_override(s) for s in items))
+
+
+# --------------------------------------------------------------------------- schema and presets
+
+REQUIRED = ["environment.x_e", "environment.K_e", "simulation.duration", "simulation.dt",
+            "plant.actual.m1", "plant.actual.m2"]
+
+
+@pytest.mark.parametrize("key", REQUIRED)
+def test_required_keys_exist(key):
+    assert key in SCHEMA
+    f = SCHEMA[key]
+    assert f.unit and f.doc
+    for p in PRESETS:
+        assert key in resolve(p)
+
+
+def test_presets_resolve_to_full_configs():
+    assert set(PRESETS) == {"case1", "case2", "case3"}
+    cfgs = {p: resolve(p) for p in PRESETS}
+    for p, cfg in cfgs.items():
+        assert set(cfg) == set(SCHEMA), p
+        # the paper: 50 s at a 0.001 s sample time in every case (Sec. 5.2)
+        assert cfg["simulation.duration"] == 50.0 and cfg["simulation.dt"] == 0.001
+        assert all(cfg[f"fixes.{k}"] is True for k in FIXES)
+    assert cfgs["case1"]["force.amplitude"] == 0.0
+    assert cfgs["case2"]["force.amplitude"] == 20.0
+    assert cfgs["case3"]["reference.path"] == "lemniscate"
+    # Case 2 is Case 1 with the time-varying force only
+    diff = {k for k in SCHEMA if cfgs["case1"][k] != cfgs["case2"][k]}
+    assert diff == {"force.amplitude"}
+
+
+def test_resolve_returns_normalised_types():
+    cfg = resolve("case1", {"simulation.duration": 2, "initial.q": [1, 0]})
+    assert isinstance(cfg["simulation.duration"], float) and cfg["simulation.duration"] == 2.0
+    assert cfg["initial.q"] == [1.0, 0.0] and all(isinstance(x, float) for x in cfg["initial.q"])
+    assert isinstance(cfg["networks.nodes"], int)
+
+
+# --------------------------------------------------------------------------- TOML round trip
+
+@pytest.mark.parametrize("source,variant", [("case1", None), ("case2", None), ("case3", None), ("case1", "as_printed")])
+def test_to_toml_lists_every_key_and_round_trips(tmp_path, source, variant):
+    cfg = resolve(source, variant=variant)
+    text = to_toml(cfg, version="9.9.9")
+    data = tomllib.loads(text)
+    assert data.pop("anic_version") == "9.9.9"
+    assert set(_flatten(data)) == set(SCHEMA)
+    for key in SCHEMA:  # every key is written literally, once, in its section
+        assert f"\n{key.rpartition('.')[2]} = " in text
+    path = tmp_path / "scenario.toml"
+    path.write_text(text)
+    assert resolve(path) == cfg
+    # and without comments / version header too
+    path.write_text(to_toml(cfg, comments=False))
+    assert resolve(str(path)) == cfg
+
+
+def test_round_trip_keeps_non_default_values_exactly(tmp_path):
+    cfg = resolve("case1", {"environment.x_e": 1.0 / 3.0, "initial.q": [math.pi / 7, -math.e], "networks.nodes": 7,
+                            "reference.path": "lemniscate", "fixes.w2_sign": False, "force.F_d": -12.5,
+                            "simulation.dt": 1e-06, "simulation.duration": 0.25, "simulation.max_state": 1e16})
+    path = tmp_path / "c.toml"
+    path.write_text(to_toml(cfg))
+    back = resolve(path)
+    assert back == cfg
+    assert back["environment.x_e"] == 1.0 / 3.0 and back["fixes.w2_sign"] is False
+
+
+# --------------------------------------------------------------------------- files, base, variants
+
+def test_file_with_base_preset_and_one_override(tmp_path):
+    path = tmp_path / "mine.toml"
+    path.write_text('base = "case2"\n\n[environment]\nx_e = 1.25\n')
+    cfg = resolve(path)
+    assert cfg == resolve("case2", {"environment.x_e": 1.25})
+    assert cfg["force.amplitude"] == 20.0 and cfg["environment.x_e"] == 1.25
+    # precedence: schema <- preset <- file <- overrides
+    assert resolve(path, {"environment.x_e": 1.1})["environment.x_e"] == 1.1
+
+
+def test_file_without_base_starts_from_schema_defaults(tmp_path):
+    path = tmp_path / "mine.toml"
+    path.write_text("[force]\namplitude = 5.0\n")
+    cfg = resolve(path)
+    assert cfg["force.amplitude"] == 5.0
+    assert {k for k in SCHEMA if cfg[k] != SCHEMA[k].default} == {"force.amplitude"}
+    assert load_scenario(path) == {"force.amplitude": 5.0}
+
+
+def test_variant_as_printed_turns_every_fix_off():
+    cfg = resolve("case1", variant="as_printed")
+    assert FIXES and all(cfg[f"fixes.{k}"] is False for k in FIXES)
+    others = {k for k in SCHEMA if not k.startswith("fixes.") and cfg[k] != resolve("case1")[k]}
+    assert others == set()
+    assert all(resolve("case1", variant="corrected")[f"fixes.{k}"] is True for k in FIXES)
+    # an explicit override still wins over the variant
+    assert resolve("case1", {"fixes.w2_sign": True}, variant="as_printed")["fixes.w2_sign"] is True
+
+
+def test_parse_override_values():
+    assert parse_override("environment.x_e=1.2") == ("environment.x_e", 1.2)
+    assert parse_override(" initial.q = [0.5, 1] ") == ("initial.q", [0.5, 1])
+    assert parse_override("reference.path=lemniscate") == ("reference.path", "lemniscate")  # bare word
+    assert parse_override('reference.path="circle"') == ("reference.path", "circle")
+    assert parse_override("fixes.w2_sign=false") == ("fixes.w2_sign", False)
+    assert _set("simulation.duration=2", "simulation.dt=0.002")["simulation.dt"] == 0.002
+
+
+# --------------------------------------------------------------------------- errors
+
+
+def _file(tmp_path, text, name="bad.toml"):
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+# name -> (function of tmp_path that must raise, expected .key, substring of the message)
+BAD = {
+    "unknown_key": (lambda tp: resolve("case1", {"simulation.duratoin": 1.0}), "simulation.duratoin", "did you mean `simulation.duration`"),
+    "unknown_key_set": (lambda tp: _set("environment.xe=1.0"), "environment.xe", "did you mean `environment.x_e`"),
+    "unknown_key_no_hint": (lambda tp: _set("zzz=1"), "zzz", "unknown key"),
+    "unknown_key_in_file": (lambda tp: resolve(_file(tp, "[environment]\nx_E = 1.2\n")), "environment.x_E", "did you mean `environment.x_e`"),
+    "missing_equals": (lambda tp: _set("environment.x_e"), "environment.x_e", "KEY=VALUE"),
+    "string_for_float_set": (lambda tp: _set("environment.K_e=abc"), "environment.K_e", "abc"),
+    "string_for_float": (lambda tp: resolve("case1", {"environment.K_e": "2000"}), "environment.K_e", "expected a number"),
+    "string_for_float_in_file": (lambda tp: resolve(_file(tp, '[environment]\nK_e = "2000"\n')), "environment.K_e", "expected a number"),
+    "bool_for_float": (lambda tp: resolve("case1", {"plant.actual.m1": True}), "plant.actual.m1", "expected a number"),
+    "bool_for_float_set": (lambda tp: _set("plant.actual.m1=true"), "plant.actual.m1", "expected a number"),
+    "bool_for_int": (lambda tp: _set("networks.nodes=true"), "networks.nodes", "integer"),
+    "fraction_for_int": (lambda tp: _set("networks.nodes=2.5"), "networks.nodes", "integer"),
+    "int_for_bool": (lambda tp: _set("fixes.w2_sign=1"), "fixes.w2_sign", "true or false"),
+    "list_too_short": (lambda tp: _set("initial.q=[1.0]"), "initial.q", "list of 2"),
+    "list_too_long": (lambda tp: _set("initial.q=[1.0, 2.0, 3.0]"), "initial.q", "list of 2"),
+    "list_wrong_length_3": (lambda tp: _set("observer.gains=[1.0, 2.0]"), "observer.gains", "list of 3"),
+    "scalar_for_list": (lambda tp: _set("initial.q=1.0"), "initial.q", "list"),
+    "list_for_scalar": (lambda tp: _set("simulation.dt=[0.001]"), "simulation.dt", "expected a number"),
+    "string_in_list": (lambda tp: resolve("case1", {"initial.q": [1.0, "a"]}), "initial.q", "list of numbers"),
+    "bad_choice": (lambda tp: _set("reference.path=square"), "reference.path", "circle"),
+    "nan_set": (lambda tp: _set("environment.x_e=nan"), "environment.x_e", "finite"),
+    "inf_set": (lambda tp: _set("environment.K_e=inf"), "environment.K_e", "finite"),
+    "minus_inf_set": (lambda tp: _set("force.F_d=-inf"), "force.F_d", "finite"),
+    "nan_in_list": (lambda tp: _set("initial.q=[nan, 0.0]"), "initial.q", "finite"),
+    "nan_dict": (lambda tp: resolve("case1", {"simulation.duration": float("nan")}), "simulation.duration", "finite"),
+    "zero_mass": (lambda tp: _set("plant.actual.m1=0"), "plant.actual.m1", "> 0"),
+    "negative_mass": (lambda tp: _set("plant.actual.m2=-1.0"), "plant.actual.m2", "> 0"),
+    "negative_nominal_mass": (lambda tp: _set("plant.nominal.m1=-0.5"), "plant.nominal.m1", "> 0"),
+    "zero_length": (lambda tp: _set("plant.actual.l1=0.0"), "plant.actual.l1", "> 0"),
+    "negative_length": (lambda tp: _set("plant.nominal.l2=-1"), "plant.nominal.l2", "> 0"),
+    "zero_inductance": (lambda tp: _set("plant.actual.L=[0.0, 0.0275]"), "plant.actual.L", "> 0"),
+    "negative_inductance": (lambda tp: _set("plant.nominal.L=[0.025, -0.025]"), "plant.nominal.L", "> 0"),
+    "zero_resistance": (lambda tp: _set("plant.actual.R=[1.76, 0.0]"), "plant.actual.R", "> 0"),
+    "negative_resistance": (lambda tp: _set("plant.nominal.R=[-1.6, 1.6]"), "plant.nominal.R", "> 0"),
+    "zero_dt": (lambda tp: _set("simulation.dt=0"), "simulation.dt", "> 0"),
+    "negative_dt": (lambda tp: _set("simulation.dt=-0.001"), "simulation.dt", "> 0"),
+    "dt_above_duration": (lambda tp: _set("simulation.duration=0.5", "simulation.dt=1.0"), "simulation.dt", "simulation.duration"),
+    "zero_duration": (lambda tp: _set("simulation.duration=0"), "simulation.duration", "> 0"),
+    "too_many_steps": (lambda tp: _set("simulation.duration=1e6", "simulation.dt=1e-6"), "simulation.dt", "too many"),
+    "negative_friction": (lambda tp: _set("plant.friction.viscous=[-1.0, 1.0]"), "plant.friction.viscous", ">= 0"),
+    "zero_substeps": (lambda tp: _set("simulation.substeps=0"), "simulation.substeps", ">= 1"),
+    "centers_reversed": (lambda tp: _set("networks.center_min=5.0", "networks.center_max=-5.0"), "networks.center_max", "center_min"),
+    "invalid_toml_file": (lambda tp: resolve(_file(tp, "[environment\nx_e = 1.2\n")), "", "invalid TOML"),
+    "unknown_preset": (lambda tp: resolve("case9"), "", "case9"),
+    "missing_file": (lambda tp: resolve(tp / "nope.toml"), "", "not found"),
+    "bad_base": (lambda tp: resolve(_file(tp, 'base = "case7"\n')), "base", "case7"),
+    "bad_base_type": (lambda tp: resolve(_file(tp, "base = 2\n")), "base", "unknown preset"),
+    "unknown_variant": (lambda tp: resolve("case1", variant="printed"), "variant", "as_printed"),
+}
+
+
+@pytest.mark.parametrize("name", list(BAD))
+def test_bad_input_raises_config_error_naming_the_key(name, tmp_path):
+    fn, key, text = BAD[name]
+    with pytest.raises(ConfigError) as exc:
+        fn(tmp_path)
+    err = exc.value
+    assert err.key == key
+    msg = str(err)
+    assert text in msg, msg
+    assert "\n" not in msg  # one line
+    if key:
+        assert f"`{key}`" in msg
+    assert isinstance(err, ValueError)
+
+
+def test_invalid_toml_message_names_the_file(tmp_path):
+    p = _file(tmp_path, "x = = 1\n", name="broken.toml")
+    with pytest.raises(ConfigError, match="broken.toml"):
+        resolve(p)
