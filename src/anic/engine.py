@@ -244,7 +244,10 @@ def _run(m: Model):
         size = int(np.prod(shape))
         raw[name] = flat[:, i0 : i0 + size].reshape((m.n_steps,) + shape)
         i0 += size
-    weights["t"] = (jnp.arange(1, n_blocks + 1) * B) * m.dt
+    # prepend the initial weights (all zero, Table 1) so the weight history starts at t = 0
+    weights = {k: jnp.concatenate([w0[None], w]) for k, w0, w in
+               ((k, dict(W_o=os_.W, W1=cs.W1, W2=cs.W2)[k], weights[k]) for k in weights)}
+    weights["t"] = (jnp.arange(0, n_blocks + 1) * B) * m.dt
     final = dict(plant=carry[1], observer=carry[2], controller=carry[3])
     return derived_signals(m, raw, t), weights, diverged, t_div, final
 

@@ -250,10 +250,12 @@ def _fig_force(sig, ctx):
     a.set_ylabel("$F_x$ (N)")
     a.set_title("(a) force on the end-effector in the x direction", fontsize=10)
     a.legend(loc="lower right", fontsize=8)
-    _line(b, t, sig["F_d"][:, 0] - sig["F_e"][:, 0], color=_C_ACT, lw=0.9, label="$F_d - F_e$")
+    in_contact = np.nan_to_num(sig["contact"][:, 0]) == 1
+    f_err = np.where(in_contact, sig["F_d"][:, 0] - sig["F_e"][:, 0], np.nan)
+    _line(b, t, f_err, color=_C_ACT, lw=0.9, label="$F_d - F_e$ (contact mode only)")
     b.axhline(0.0, color="0.5", lw=0.5)
     b.set_ylabel("force error (N)")
-    b.set_title("(b) force error in the x direction", fontsize=10)
+    b.set_title("(b) force error in the x direction, while in contact", fontsize=10)
     b.legend(loc="upper right", fontsize=8)
     _finish_time_axes(axes, t, ctx["t_div"])
     return fig, "contact force"
