@@ -28,3 +28,14 @@ def case1_short_cfg() -> dict:
 @pytest.fixture
 def case1_short(case1_short_cfg) -> dict:
     return dict(case1_short_cfg)
+
+
+_RUNS: dict = {}
+
+
+def cached_run(source="case1", overrides=None, variant=None):
+    """Run a scenario once per session and share the result between tests (it is read-only)."""
+    key = (source, repr(sorted((overrides or {}).items())), variant)
+    if key not in _RUNS:
+        _RUNS[key] = anic.run(source, overrides, variant)
+    return _RUNS[key]

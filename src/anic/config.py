@@ -149,7 +149,7 @@ SCHEMA: dict[str, Field] = {
     "reference.circle.phase": Field([-_PI / 6, _PI / 3], "rad", "circle phases p1, p2", _vec2),
     "reference.lemniscate.scale": Field(math.sqrt(2.0), "m", "lemniscate half-width a in X_r1 = a cos s / (sin^2 s + 1) + x0", _pos),
     "reference.lemniscate.time_scale": Field(2 * _PI, "s/rad", "s = t / time_scale (the paper's t / (2 pi))", _pos),
-    "reference.lemniscate.offset": Field([0.3, 0.9], "m", "lemniscate centre (x0, y0); lost with Eq. 87, our choice (docs/paper-deviations.md)", _vec2),
+    "reference.lemniscate.offset": Field([0.25, 0.8], "m", "lemniscate centre (x0, y0); lost with Eq. 87, our choice (docs/paper-deviations.md)", _vec2),
     "reference.smooth_start": Field(0.0, "s", "if > 0, blend X_r from the initial end-effector position over this time", _nonneg),
     # --- force reference --------------------------------------------------------------
     "force.F_d": Field(50.0, "N", "desired contact force along x: F_d = F_d + amplitude sin(omega t)", None),

@@ -9,10 +9,13 @@ One control period of length dt, at t_k = k dt:
 5. plant (Eqs. 7-8) RK4 over [t_k, t_{k+1}] with u_k held, ``substeps`` steps.
 
 A whole run is one jit-compiled ``lax.scan`` in float64 (outer scan over blocks of
-``weights_every`` samples, at whose ends the network weights are stored). Divergence
-is detected inside the loop: the first sample whose new state is non-finite or exceeds
-``max_state`` in magnitude freezes the states, sets ``diverged`` and records the time;
-recorded signals after it are NaN. :func:`simulate_batch` runs the same function under
+``weights_every`` samples, at whose ends the network weights are stored). The loop
+carries the (plant, observer, controller) states packed into one vector, and step 2,
+a function of time only, is evaluated for all samples before the loop and fed in as
+the scan input (both only cut per-step kernel launches; the arithmetic is unchanged).
+Divergence is detected inside the loop: the first sample whose new state is non-finite
+or whose physical states or u exceed ``max_state`` in magnitude freezes the states,
+sets ``diverged`` and records the time; recorded signals after it are NaN. :func:`simulate_batch` runs the same function under
 ``vmap`` over stacked models; there is no second implementation.
 """
 
@@ -24,6 +27,7 @@ from typing import Any
 import jax
 import jax.numpy as jnp
 import numpy as np
+from jax.flatten_util import ravel_pytree
 
 from . import controller as ctrl
 from . import observer as obs
@@ -171,17 +175,27 @@ def init_state(m: Model):
 
 
 #: Signals recorded inside the loop; the others of SIGNALS are derived after it.
-_RAW = ("q", "dq", "i", "q_hat", "dq_hat", "i_hat", "X_r", "dX_r", "F_e", "F_d", "F_ref", "u", "contact",
+_RAW = ("q", "dq", "i", "q_hat", "dq_hat", "i_hat", "F_e", "F_ref", "u", "contact",
         "z1", "z2", "alpha", "nn_o", "nn1", "nn2", "phi_alpha")
+#: Signals of step 2, evaluated before the loop (:func:`references`).
+_REF = ("X_r", "dX_r", "F_d")
 
 
-def control_step(m: Model, k, ps, os_, cs):
-    """One sample of the closed loop (steps 1-5 above). Returns new states, u and the record."""
+def references(m: Model, t):
+    """Step 2 at sample time t: ``(X_r, Ẋ_r, F_d)``. A function of time only, so :func:`_run`
+    evaluates it for all samples at once before the loop."""
+    X_r, dX_r = ref_mod.position_velocity(m.reference, t)
+    return X_r, dX_r, ref_mod.desired_force(m.reference, t, X_r.shape[0])
+
+
+def control_step(m: Model, k, ps, os_, cs, refs=None):
+    """One sample of the closed loop (steps 1-5 above). Returns new states, u and the record.
+
+    ``refs`` are :func:`references` at t_k if already evaluated."""
     t = k * m.dt
     X = m.plant.robot.fk(ps.q)
     F_e = wall_force(m.plant.wall, X)
-    X_r, dX_r = ref_mod.position_velocity(m.reference, t)
-    F_d = ref_mod.desired_force(m.reference, t, X.shape[0])
+    X_r, dX_r, F_d = references(m, t) if refs is None else refs
     cs2, u, out = ctrl.step(m.controller, cs, X_r, dX_r, F_d, ps.q, os_.x2, os_.x3, F_e, m.dt)
     os2, nn_o = obs.step(m.observer, os_, ps.q, u, F_e, m.dt)
     ps2 = plant_mod.rk4_step(m.plant, t, ps, u, m.dt, m.substeps)
@@ -190,11 +204,10 @@ def control_step(m: Model, k, ps, os_, cs):
     return ps2, os2, cs2, u, rec
 
 
-def _healthy(ps, os_, cs, u, bound):
-    """True while every state is finite and the physical states and u are within ``bound``."""
+def _healthy(x, ps, os_, u, bound):
+    """True while the packed state ``x`` is finite and the physical states and u are within ``bound``."""
     small = jnp.concatenate([ps.q, ps.dq, ps.i, os_.x1, os_.x2, os_.x3, u])
-    total = jnp.sum(os_.W) + jnp.sum(cs.W1) + jnp.sum(cs.W2) + jnp.sum(cs.ds)
-    return jnp.all(jnp.abs(small) <= bound) & jnp.isfinite(total)
+    return jnp.all(jnp.abs(small) <= bound) & jnp.all(jnp.isfinite(x))
 
 
 def derived_signals(m: Model, raw: dict, t):
@@ -214,32 +227,43 @@ def _run(m: Model):
     n_blocks = -(-m.n_steps // B)
     sizes = None
 
-    def inner(carry, _):
+    def inner(carry, refs):
         nonlocal sizes
-        k, ps, os_, cs, div, t_div = carry
-        ps2, os2, cs2, u, rec = control_step(m, k, ps, os_, cs)
-        bad = (~div) & (~_healthy(ps2, os2, cs2, u, m.max_state))
+        k, x, div, t_div = carry
+        ps, os_, cs = unravel(x)
+        ps2, os2, cs2, u, rec = control_step(m, k, ps, os_, cs, refs)
+        x2 = ravel_pytree((ps2, os2, cs2))[0]
+        bad = (~div) & (~_healthy(x2, ps2, os2, u, m.max_state))
         keep = div | bad
-        sel = lambda a, b: jax.tree_util.tree_map(lambda x, y: jnp.where(keep, x, y), a, b)
+        # from the first bad sample on the states are held (one select on the packed state)
+        x2 = jnp.where(keep, x, x2)
         t_div = jnp.where(bad, k * m.dt, t_div)
         sizes = [(name, rec[name].shape) for name in _RAW]
         flat = jnp.concatenate([jnp.ravel(rec[name]) for name in _RAW])
-        return (k + 1, sel(ps, ps2), sel(os_, os2), sel(cs, cs2), keep, t_div), flat
+        return (k + 1, x2, keep, t_div), flat
 
-    def outer(carry, _):
-        carry, recs = jax.lax.scan(inner, carry, None, length=B, unroll=UNROLL)
-        _, _, os_, cs, _, _ = carry
+    def outer(carry, refs):
+        carry, recs = jax.lax.scan(inner, carry, refs, length=B, unroll=UNROLL)
+        _, os_, cs = unravel(carry[1])
         return carry, (recs, dict(W_o=os_.W, W1=cs.W1, W2=cs.W2))
 
     ps, os_, cs = init_state(m)
-    carry0 = (jnp.zeros((), jnp.int64), ps, os_, cs, jnp.array(False), jnp.array(jnp.nan))
-    carry, (flat, weights) = jax.lax.scan(outer, carry0, None, length=n_blocks)
+    x0, unravel = ravel_pytree((ps, os_, cs))
+    carry0 = (jnp.zeros((), jnp.int64), x0, jnp.array(False), jnp.array(jnp.nan))
+    # the references depend on time only: evaluate them for every sample before the loop
+    k_all = jnp.arange(n_blocks * B, dtype=jnp.int64)
+    refs = jax.vmap(lambda k: references(m, k * m.dt))(k_all)
+    refs = jax.tree_util.tree_map(lambda a: a.reshape((n_blocks, B) + a.shape[1:]), refs)
+    carry, (flat, weights) = jax.lax.scan(outer, carry0, refs, length=n_blocks)
     flat = flat.reshape((n_blocks * B, -1))[: m.n_steps]
     t = jnp.arange(m.n_steps) * m.dt
-    diverged, t_div = carry[4], carry[5]
+    diverged, t_div = carry[2], carry[3]
     # samples at and after a divergence are NaN (the states were frozen there)
     flat = jnp.where((diverged & (t >= t_div))[:, None], jnp.nan, flat)
     raw, i0 = {}, 0
+    for name, a in zip(_REF, refs):
+        a = a.reshape((n_blocks * B,) + a.shape[2:])[: m.n_steps]
+        raw[name] = jnp.where((diverged & (t >= t_div))[:, None], jnp.nan, a)
     for name, shape in sizes:
         size = int(np.prod(shape))
         raw[name] = flat[:, i0 : i0 + size].reshape((m.n_steps,) + shape)
@@ -248,7 +272,8 @@ def _run(m: Model):
     weights = {k: jnp.concatenate([w0[None], w]) for k, w0, w in
                ((k, dict(W_o=os_.W, W1=cs.W1, W2=cs.W2)[k], weights[k]) for k in weights)}
     weights["t"] = (jnp.arange(0, n_blocks + 1) * B) * m.dt
-    final = dict(plant=carry[1], observer=carry[2], controller=carry[3])
+    ps_f, os_f, cs_f = unravel(carry[1])
+    final = dict(plant=ps_f, observer=os_f, controller=cs_f)
     return derived_signals(m, raw, t), weights, diverged, t_div, final
 
 

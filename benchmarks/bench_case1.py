@@ -1,0 +1,76 @@
+"""Benchmark one Case-1 closed loop (corrected variant): compile time, run time, batch throughput.
+
+Not a test: run ``python benchmarks/bench_case1.py`` and read the Markdown table it prints.
+Run times are the median and the minimum of ``--reps`` repetitions after compilation
+(the minimum is the least noisy figure on a shared machine). Batch throughput is in
+run-steps per second: B runs x n_steps control samples / wall time of one batched call.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import statistics
+import time
+
+import jax
+
+import anic
+from anic import engine
+
+
+def _model(duration: float | None):
+    overrides = {"simulation.duration": duration} if duration is not None else None
+    return engine.build(anic.resolve("case1", overrides, "corrected"))
+
+
+def _time(fn, arg, reps: int):
+    t0 = time.perf_counter()
+    compiled = fn.lower(arg).compile()
+    t_compile = time.perf_counter() - t0
+    times = []
+    for _ in range(reps):
+        t0 = time.perf_counter()
+        jax.block_until_ready(compiled(arg))
+        times.append(time.perf_counter() - t0)
+    return t_compile, times
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--reps", "-n", type=int, default=5, help="repetitions per measurement (default 5)")
+    ap.add_argument("--duration", type=float, default=None, help="single-run duration in s (default: the preset's 50 s)")
+    ap.add_argument("--batch", type=int, default=64, help="large batch size B (default 64)")
+    ap.add_argument("--batch-duration", type=float, default=5.0,
+                    help="duration in s of each run in the large batch (default 5 s)")
+    ap.add_argument("--no-batch", action="store_true", help="skip the batch measurements")
+    args = ap.parse_args(argv)
+
+    rows = []
+    m = _model(args.duration)
+    tc, ts = _time(engine._run_jit, m, args.reps)
+    med, mn = statistics.median(ts), min(ts)
+    rows.append(("single run (jit)", 1, m.n_steps * float(m.dt), m.n_steps, tc, med, mn,
+                 1e6 * mn / m.n_steps, m.n_steps / mn))
+
+    if not args.no_batch:
+        for B, dur in ((1, args.duration), (args.batch, args.batch_duration)):
+            mb = _model(dur)
+            stacked = engine.stack([mb] * B)
+            tc, ts = _time(engine._run_batch_jit, stacked, args.reps)
+            med, mn = statistics.median(ts), min(ts)
+            rows.append((f"simulate_batch B={B}", B, mb.n_steps * float(mb.dt), mb.n_steps, tc, med, mn,
+                         1e6 * mn / (B * mb.n_steps), B * mb.n_steps / mn))
+
+    print(f"Machine: {platform.platform()}, {platform.processor() or platform.machine()}, "
+          f"{os.cpu_count()} CPUs; Python {platform.python_version()}, jax {jax.__version__}, "
+          f"backend {jax.default_backend()}; reps = {args.reps}\n")
+    print("| case | B | duration [s] | steps/run | compile [s] | run median [s] | run min [s] | µs/step (min) | run-steps/s (min) |")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|")
+    for name, B, dur, n, tc, med, mn, us, thr in rows:
+        print(f"| {name} | {B} | {dur:g} | {n} | {tc:.2f} | {med:.3f} | {mn:.3f} | {us:.2f} | {thr:,.0f} |")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,130 @@
+"""Closed-loop behaviour of the corrected and the printed scheme on the paper's cases.
+
+Bounds are ours and documented in docs/results-case1-3.md; the issue's targets
+(rms_pos_err_free_m <= 0.010 m, rms_force_err_contact_N <= 1.2 N) are *not* met by the
+scheme with the paper's gains (10.7 mm and 1.32 N on Case 1), see that page.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from anic import FIXES
+from conftest import cached_run
+
+
+def finite_metrics(m):
+    return all(v is None or isinstance(v, (bool, int)) or math.isfinite(v) for v in m.values())
+
+
+@pytest.mark.parametrize("case, pos_bound, force_bound, peak_range", [
+    ("case1", 0.012, 1.5, (45.0, 60.0)),
+    ("case2", 0.012, 1.5, (60.0, 75.0)),
+])
+def test_corrected_cases_1_2_meet_bounds(case, pos_bound, force_bound, peak_range):
+    m = cached_run(case).metrics
+    assert not m["diverged"]
+    assert m["rms_pos_err_free_m"] <= pos_bound
+    assert m["rms_force_err_contact_N"] <= force_bound
+    assert m["max_abs_force_err_contact_N"] <= 3 * force_bound
+    assert m["rms_y_err_contact_m"] <= 0.006  # position is still tracked along the wall
+    assert peak_range[0] <= m["peak_contact_force_N"] <= peak_range[1]
+    # three passes of the circle through the wall x >= 1.3 m in 50 s
+    assert m["contact_entries"] == 3
+    assert 8.0 <= m["contact_time_s"] <= 10.0
+    assert m["max_abs_voltage_V"] < 1000.0
+
+
+def test_corrected_case3_runs_and_tracks():
+    m = cached_run("case3").metrics
+    assert not m["diverged"] and finite_metrics(m)
+    assert m["contact_entries"] == 2
+    assert m["rms_pos_err_free_m"] <= 0.025
+    assert m["rms_force_err_contact_N"] <= 2.5
+
+
+def test_force_follows_time_varying_reference_case2():
+    """In contact, F_e follows 50 + 20 sin(2t): correlation with F_d near 1."""
+    s = cached_run("case2").signals
+    from anic.metrics import contact_windows
+
+    w, _ = contact_windows(s["t"], s["contact"][:, 0])
+    c = np.corrcoef(s["F_d"][w, 0], s["F_e"][w, 0])[0, 1]
+    assert c > 0.98
+
+
+def test_as_printed_fails_as_the_notes_describe():
+    """Printed literally: metre-scale position error, kilovolt inputs, no force regulation."""
+    m = cached_run("case1", variant="as_printed").metrics
+    ok = cached_run("case1").metrics
+    assert m["diverged"] or m["rms_pos_err_free_m"] > 0.5
+    assert m["max_abs_voltage_V"] > 1e4
+    assert m["rms_vel_obs_err_rad_s"] > 10 * ok["rms_vel_obs_err_rad_s"]
+    # never reaches regulated contact: no contact phase, or a force error of tens of N
+    assert m["contact_time_s"] == 0.0 or (m["rms_force_err_contact_N"] or 0) > 10.0
+
+
+def test_controller_compensates_the_wall_in_contact():
+    """While in contact the end-effector sits at the wall plus F/K_e, not at x_r."""
+    r = cached_run("case1")
+    s, x_e, K_e = r.signals, r.config["environment.x_e"], r.config["environment.K_e"]
+    from anic.metrics import contact_windows
+
+    w, _ = contact_windows(s["t"], s["contact"][:, 0])
+    pen = s["X"][w, 0] - x_e
+    np.testing.assert_allclose(pen, s["F_e"][w, 0] / K_e, atol=1e-12)
+    assert abs(np.median(pen) - 50.0 / K_e) < 2e-3
+    assert np.all(s["X_r"][w, 0] >= x_e)
+
+
+SHORT = {"simulation.duration": 10.0}  # one contact phase (t = 3.7 ... 6.8 s)
+
+
+@pytest.mark.parametrize("fix, metric, factor", [
+    ("observer_gains", "rms_vel_obs_err_rad_s", 3.0),
+    ("observer_motor_model", "rms_current_obs_err_A", 10.0),
+    ("ref_velocity_contact", "rms_force_err_contact_N", 1.5),
+    ("force_ramp", "max_abs_voltage_V", 3.0),
+    ("boundary_layer", "rms_voltage_step_V", 3.0),
+])
+def test_reverting_a_fix_degrades_what_it_fixes(fix, metric, factor):
+    """Evidence for docs/paper-deviations.md: each correction that matters, reverted alone."""
+    base = cached_run("case1", SHORT).metrics
+    rev = cached_run("case1", {**SHORT, f"fixes.{fix}": False}).metrics
+    assert rev["diverged"] or rev[metric] > factor * base[metric]
+
+
+@pytest.mark.parametrize("fix", ["observer_update_law", "w2_sign", "coupling_term"])
+def test_fixes_that_do_not_matter_with_the_papers_gains(fix):
+    """Negative finding kept visible: with the paper's learning rates the networks barely move,
+    so the sign/form corrections of the adaptive laws and the coupling term change little."""
+    base = cached_run("case1", SHORT).metrics
+    rev = cached_run("case1", {**SHORT, f"fixes.{fix}": False}).metrics
+    assert not rev["diverged"]
+    for k in ("rms_pos_err_free_m", "rms_force_err_contact_N"):
+        assert abs(rev[k] - base[k]) <= 0.05 * base[k]
+
+
+def test_networks_barely_contribute_with_the_papers_gains():
+    m = cached_run("case1").metrics
+    assert m["max_abs_nn1_N"] < 2.0  # vs K_c1 r and F_e of tens of N
+    assert m["max_abs_nn2_V"] < 1.0
+
+
+def test_results_are_converged_in_the_sample_period():
+    """Halving dt (control and observer sampling, plant step) changes the metrics by < 3 %."""
+    a = cached_run("case1", SHORT).metrics
+    b = cached_run("case1", {**SHORT, "simulation.dt": 0.0005}).metrics
+    for k in ("rms_pos_err_free_m", "rms_force_err_contact_N", "rms_vel_obs_err_rad_s"):
+        assert abs(a[k] - b[k]) <= 0.03 * a[k], k
+
+
+def test_all_fixes_are_listed_in_the_deviations_page():
+    from pathlib import Path
+
+    page = (Path(__file__).parents[1] / "docs" / "paper-deviations.md").read_text()
+    for fix in FIXES:
+        assert f"`fixes.{fix}`" in page, fix
