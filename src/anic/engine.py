@@ -63,6 +63,7 @@ class Model:
     substeps: int = static(1)
     weights_every: int = static(50)
     n_nodes: int = static(20)
+    true_states: bool = static(False)
 
 
 def _arr(x):
@@ -78,8 +79,14 @@ def _motor(cfg, prefix):
 
 
 def build(cfg: dict[str, Any], *, observer_learn: bool = True, controller_learn: bool = True,
-          robust: bool = True) -> Model:
-    """Turn a resolved scenario (:func:`anic.config.resolve`) into a :class:`Model`."""
+          robust: bool = True, true_states: bool = False) -> Model:
+    """Turn a resolved scenario (:func:`anic.config.resolve`) into a :class:`Model`.
+
+    The keyword flags build ablations of the same loop: ``observer_learn`` /
+    ``controller_learn`` False freeze the network weights at zero, ``robust`` False drops
+    u_c1 and u_c2, ``true_states`` True feeds the controller the true q̇ and I instead of the
+    observer's x̂2, x̂3 (the observer still runs and is recorded).
+    """
     fx = {k: bool(cfg[f"fixes.{k}"]) for k in FIXES}
     n = 2
     nodes = int(cfg["networks.nodes"])
@@ -130,7 +137,7 @@ def build(cfg: dict[str, Any], *, observer_learn: bool = True, controller_learn:
         q0=q0, dq0=_arr(cfg["initial.dq"]), i0=_arr(cfg["initial.current"]),
         dt=_arr(dt), max_state=_arr(cfg["simulation.max_state"]),
         n_steps=int(round(cfg["simulation.duration"] / dt)), substeps=int(cfg["simulation.substeps"]),
-        weights_every=int(cfg["simulation.weights_every"]), n_nodes=nodes,
+        weights_every=int(cfg["simulation.weights_every"]), n_nodes=nodes, true_states=true_states,
     )
 
 
@@ -196,7 +203,8 @@ def control_step(m: Model, k, ps, os_, cs, refs=None):
     X = m.plant.robot.fk(ps.q)
     F_e = wall_force(m.plant.wall, X)
     X_r, dX_r, F_d = references(m, t) if refs is None else refs
-    cs2, u, out = ctrl.step(m.controller, cs, X_r, dX_r, F_d, ps.q, os_.x2, os_.x3, F_e, m.dt)
+    x2, x3 = (ps.dq, ps.i) if m.true_states else (os_.x2, os_.x3)
+    cs2, u, out = ctrl.step(m.controller, cs, X_r, dX_r, F_d, ps.q, x2, x3, F_e, m.dt)
     os2, nn_o = obs.step(m.observer, os_, ps.q, u, F_e, m.dt)
     ps2 = plant_mod.rk4_step(m.plant, t, ps, u, m.dt, m.substeps)
     rec = dict(q=ps.q, dq=ps.dq, i=ps.i, q_hat=os_.x1, dq_hat=os_.x2, i_hat=os_.x3, X_r=X_r, dX_r=dX_r,
