@@ -184,6 +184,15 @@ SCHEMA: dict[str, Field] = {
     "controller.delta_W2": Field(0.01, "-", "leakage delta_W2 (Eq. 71; not given in the paper)", _nonneg),
     "controller.tau_force": Field(0.05, "s", "decay time of the force-reference offset after contact entry (fixes.force_ramp)", _pos),
     "controller.tau_phi": Field(0.01, "s", "filter time constant of the derivative inside phi_alpha (Eq. 62)", _pos),
+    # --- actuators and sensors (realism options; all off in the paper's presets) ---------
+    "actuator.voltage_limit": Field(0.0, "V", "saturate each armature voltage to +-limit (0 = unlimited)", _nonneg),
+    "actuator.current_limit": Field(0.0, "A", "drive current limit: the voltage is cut back so |I| <= limit (0 = unlimited)", _nonneg),
+    "actuator.delay_samples": Field(0, "samples", "control delay: u computed at t_k is applied at t_(k+d) (0 or more)", lambda v: None if v >= 0 else "must be >= 0"),
+    "sensors.encoder_counts": Field(0, "counts/turn", "quantise measured q to 2 pi / counts (0 = ideal)", lambda v: None if v >= 0 else "must be >= 0"),
+    "sensors.q_noise_std": Field(0.0, "rad", "std of Gaussian noise on measured q", _nonneg),
+    "sensors.force_noise_std": Field(0.0, "N", "std of Gaussian noise on measured F_e", _nonneg),
+    "sensors.force_filter_tau": Field(0.0, "s", "first-order low-pass on measured F_e (0 = none)", _nonneg),
+    "sensors.seed": Field(0, "-", "seed of the sensor noise (same seed, same noise)", lambda v: None if v >= 0 else "must be >= 0"),
     # --- corrections ------------------------------------------------------------------
     **{f"fixes.{k}": Field(True, "-", v) for k, v in FIXES.items()},
 }
@@ -351,6 +360,9 @@ def _check_consistency(cfg: dict[str, Any]) -> None:
         raise ConfigError("simulation.dt", f"duration/dt = {T / dt:.3g} steps is too many (max 5e7)")
     if cfg["networks.center_max"] < cfg["networks.center_min"]:
         raise ConfigError("networks.center_max", f"must be >= networks.center_min ({cfg['networks.center_min']}), got {cfg['networks.center_max']}")
+    from .validate import check_scenario
+
+    check_scenario(cfg)
 
 
 def _toml_value(v: Any) -> str:

@@ -62,6 +62,13 @@ class ControllerParams:
     learn: bool = static(True)
     robust: bool = static(True)
 
+    # the controller-block interface the engine uses (any controller with these two works)
+    def init(self, n: int, n_nodes: int):
+        return init(self, n, n_nodes)
+
+    def step(self, s, X_r, dX_r, F_d, q, x2h, x3h, F_e, dt):
+        return step(self, s, X_r, dX_r, F_d, q, x2h, x3h, F_e, dt)
+
 
 @pytree
 class ControllerState:

@@ -51,8 +51,8 @@ class Model:
     """Everything a run needs, immutable: parameters as leaves, sizes and flags static."""
 
     plant: plant_mod.PlantParams
-    observer: obs.ObserverParams
-    controller: ctrl.ControllerParams
+    observer: Any  # an observer block: obs.ObserverParams or a baseline (see ``init``/``step`` below)
+    controller: Any  # a controller block: ctrl.ControllerParams or a baseline
     reference: ref_mod.Reference
     q0: object
     dq0: object
@@ -176,8 +176,8 @@ def init_state(m: Model):
     """Initial (plant, observer, controller) states of a run."""
     n = m.q0.shape[0]
     ps = plant_mod.PlantState(m.q0, m.dq0, m.i0)
-    os_ = obs.init(m.observer, m.q0, m.n_nodes)
-    cs = ctrl.init(m.controller, n, m.n_nodes)
+    os_ = m.observer.init(m.q0, m.n_nodes)
+    cs = m.controller.init(n, m.n_nodes)
     return ps, os_, cs
 
 
@@ -204,8 +204,8 @@ def control_step(m: Model, k, ps, os_, cs, refs=None):
     F_e = wall_force(m.plant.wall, X)
     X_r, dX_r, F_d = references(m, t) if refs is None else refs
     x2, x3 = (ps.dq, ps.i) if m.true_states else (os_.x2, os_.x3)
-    cs2, u, out = ctrl.step(m.controller, cs, X_r, dX_r, F_d, ps.q, x2, x3, F_e, m.dt)
-    os2, nn_o = obs.step(m.observer, os_, ps.q, u, F_e, m.dt)
+    cs2, u, out = m.controller.step(cs, X_r, dX_r, F_d, ps.q, x2, x3, F_e, m.dt)
+    os2, nn_o = m.observer.step(os_, ps.q, u, F_e, m.dt)
     ps2 = plant_mod.rk4_step(m.plant, t, ps, u, m.dt, m.substeps)
     rec = dict(q=ps.q, dq=ps.dq, i=ps.i, q_hat=os_.x1, dq_hat=os_.x2, i_hat=os_.x3, X_r=X_r, dX_r=dX_r,
                F_e=F_e, F_d=F_d, u=u, nn_o=nn_o, **{k_: out[k_] for k_ in ("F_ref", "contact", "z1", "z2", "alpha", "nn1", "nn2", "phi_alpha")})

@@ -49,6 +49,13 @@ class ObserverParams:
     update_law: bool = static(True)
     learn: bool = static(True)
 
+    # the observer-block interface the engine uses (any observer with these two works)
+    def init(self, q0, n_nodes: int):
+        return init(self, q0, n_nodes)
+
+    def step(self, s, q, u, F_e, dt):
+        return step(self, s, q, u, F_e, dt)
+
 
 @pytree
 class ObserverState:
