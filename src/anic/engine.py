@@ -64,6 +64,7 @@ class Model:
     weights_every: int = static(50)
     n_nodes: int = static(20)
     true_states: bool = static(False)
+    measured_current: bool = static(False)  # controller gets the true I (a current sensor), x̂2 from the observer
 
 
 def _arr(x):
@@ -203,7 +204,8 @@ def control_step(m: Model, k, ps, os_, cs, refs=None):
     X = m.plant.robot.fk(ps.q)
     F_e = wall_force(m.plant.wall, X)
     X_r, dX_r, F_d = references(m, t) if refs is None else refs
-    x2, x3 = (ps.dq, ps.i) if m.true_states else (os_.x2, os_.x3)
+    x2 = ps.dq if m.true_states else os_.x2
+    x3 = ps.i if (m.true_states or m.measured_current) else os_.x3
     cs2, u, out = m.controller.step(cs, X_r, dX_r, F_d, ps.q, x2, x3, F_e, m.dt)
     os2, nn_o = m.observer.step(os_, ps.q, u, F_e, m.dt)
     ps2 = plant_mod.rk4_step(m.plant, t, ps, u, m.dt, m.substeps)
