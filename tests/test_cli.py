@@ -108,11 +108,11 @@ def test_entry_point_script(tmp_path):
 
 # --------------------------------------------------------------------------- presets, config
 
-def test_presets_lists_the_three_cases():
+def test_presets_lists_the_paper_cases_and_the_realistic_one():
     rc, out, err = _call(["presets"])
     assert rc == 0 and err == ""
     names = [line.split()[0] for line in out.splitlines() if line.strip()]
-    assert names == ["case1", "case2", "case3"]
+    assert names == ["case1", "case2", "case3", "case1_realistic"]
 
 
 def test_config_prints_parseable_full_toml():

@@ -41,7 +41,7 @@ def test_required_keys_exist(key):
 
 
 def test_presets_resolve_to_full_configs():
-    assert set(PRESETS) == {"case1", "case2", "case3"}
+    assert set(PRESETS) == {"case1", "case2", "case3", "case1_realistic"}
     cfgs = {p: resolve(p) for p in PRESETS}
     for p, cfg in cfgs.items():
         assert set(cfg) == set(SCHEMA), p
@@ -57,9 +57,9 @@ def test_presets_resolve_to_full_configs():
 
 
 def test_resolve_returns_normalised_types():
-    cfg = resolve("case1", {"simulation.duration": 2, "initial.q": [1, 0]})
+    cfg = resolve("case1", {"simulation.duration": 2, "initial.q": [1, 2]})  # q2 = 0 is singular (validate.py)
     assert isinstance(cfg["simulation.duration"], float) and cfg["simulation.duration"] == 2.0
-    assert cfg["initial.q"] == [1.0, 0.0] and all(isinstance(x, float) for x in cfg["initial.q"])
+    assert cfg["initial.q"] == [1.0, 2.0] and all(isinstance(x, float) for x in cfg["initial.q"])
     assert isinstance(cfg["networks.nodes"], int)
 
 

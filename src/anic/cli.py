@@ -22,6 +22,7 @@ _PRESET_DOCS = {
     "case1": "Sec. 5.2 Case 1: circle, constant force F_d = 50 N (Figs. 1-7)",
     "case2": "Sec. 5.2 Case 2: circle, F_d = 50 + 20 sin(2t) N (Figs. 8-14)",
     "case3": "Sec. 5.2 Case 3: lemniscate (Eq. 87 reconstructed), larger disturbances (Figs. 15-21)",
+    "case1_realistic": "Case 1 with +-48 V, a 2^16-count encoder, 0.5 N force noise and a one-sample delay (docs/realism.md)",
 }
 
 

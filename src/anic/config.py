@@ -40,7 +40,12 @@ class ConfigError(ValueError):
     def __init__(self, key: str, problem: str):
         self.key = key
         self.problem = problem
-        super().__init__(f"`{key}`: {problem}" if key else problem)
+        super().__init__(_one_line(f"`{key}`: {problem}" if key else problem))
+
+
+def _one_line(text: str) -> str:
+    """Escape line breaks and other control characters (a key or value may hold them)."""
+    return "".join(c if c.isprintable() else c.encode("unicode_escape").decode("ascii") for c in text)
 
 
 @dataclass(frozen=True)
@@ -197,7 +202,7 @@ SCHEMA: dict[str, Field] = {
     **{f"fixes.{k}": Field(True, "-", v) for k, v in FIXES.items()},
 }
 
-PRESETS = ("case1", "case2", "case3")
+PRESETS = ("case1", "case2", "case3", "case1_realistic")
 
 
 def variant_overrides(variant: str) -> dict[str, Any]:
@@ -234,9 +239,13 @@ def _coerce(key: str, value: Any) -> Any:
     def number(x, what):
         if isinstance(x, bool) or not isinstance(x, (int, float)):
             raise ConfigError(key, f"expected {what}, got {x!r} ({type(x).__name__})")
-        if not math.isfinite(x):
+        try:
+            out = float(x)
+        except OverflowError:  # an int beyond the float range
+            raise ConfigError(key, f"must be finite, got an integer of {len(str(abs(x)))} digits") from None
+        if not math.isfinite(out):
             raise ConfigError(key, f"must be finite, got {x!r}")
-        return float(x)
+        return out
 
     if isinstance(d, bool):
         if not isinstance(value, bool):
@@ -292,7 +301,7 @@ def parse_override(text: str) -> tuple[str, Any]:
         raise _unknown(key)
     try:
         value = tomllib.loads(f"v = {raw}")["v"]
-    except tomllib.TOMLDecodeError:
+    except (tomllib.TOMLDecodeError, RecursionError):  # RecursionError: arrays nested thousands deep
         if isinstance(SCHEMA[key].default, str):
             value = raw
         else:
@@ -322,17 +331,18 @@ def load_scenario(source: str | Path) -> dict[str, Any]:
     """
     src = str(source)
     if src in PRESETS:
-        return _read_toml(_preset_text(src), f"preset {src}")
-    path = Path(src)
-    if path.suffix != ".toml" and not path.exists():
-        raise ConfigError("", f"unknown preset or file {src!r}; presets: {', '.join(PRESETS)} (or a path to a .toml file)")
-    if not path.is_file():
-        raise ConfigError("", f"scenario file {src!r} not found")
-    flat = _read_toml(path.read_text(), str(path))
+        flat = _read_toml(_preset_text(src), f"preset {src}")
+    else:
+        path = Path(src)
+        if path.suffix != ".toml" and not path.exists():
+            raise ConfigError("", f"unknown preset or file {src!r}; presets: {', '.join(PRESETS)} (or a path to a .toml file)")
+        if not path.is_file():
+            raise ConfigError("", f"scenario file {src!r} not found")
+        flat = _read_toml(path.read_text(), str(path))
     base = flat.pop("base", None)
     if base is not None:
-        if base not in PRESETS:
-            raise ConfigError("base", f"unknown preset {base!r}; expected one of {', '.join(PRESETS)}")
+        if base not in PRESETS or base == src:
+            raise ConfigError("base", f"unknown preset {base!r}; expected one of {', '.join(p for p in PRESETS if p != src)}")
         flat = {**load_scenario(base), **flat}
     return flat
 

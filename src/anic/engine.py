@@ -33,6 +33,7 @@ from . import controller as ctrl
 from . import observer as obs
 from . import plant as plant_mod
 from . import reference as ref_mod
+from . import sensors as sens
 from ._pytree import pytree, static
 from .config import FIXES
 from .contact import Wall, wall_force
@@ -54,6 +55,8 @@ class Model:
     observer: Any  # an observer block: obs.ObserverParams or a baseline (see ``init``/``step`` below)
     controller: Any  # a controller block: ctrl.ControllerParams or a baseline
     reference: ref_mod.Reference
+    sensors: sens.SensorParams
+    actuator: sens.ActuatorParams
     q0: object
     dq0: object
     i0: object
@@ -97,6 +100,7 @@ def build(cfg: dict[str, Any], *, observer_learn: bool = True, controller_learn:
         return RBF(diagonal_centers(nodes, n_in, lo, hi), width)
 
     wall = Wall(_arr(cfg["environment.x_e"]), _arr(cfg["environment.K_e"]))
+    sensors, actuator = sens.from_config(cfg)
     d = "plant.disturbance"
     plant = plant_mod.PlantParams(
         robot=_robot(cfg, "plant.actual"),
@@ -106,6 +110,7 @@ def build(cfg: dict[str, Any], *, observer_learn: bool = True, controller_learn:
         v_smooth=_arr(cfg["plant.friction.v_smooth"]),
         disturbance=plant_mod.Disturbance(*(_arr(cfg[f"{d}.{k}"]) for k in ("tau_cos", "tau_sin", "tau_freq", "u_cos", "u_sin", "u_freq", "scale"))),
         wall=wall,
+        actuator=actuator if actuator.limit_current else None,
     )
     robot0, motor0 = _robot(cfg, "plant.nominal"), _motor(cfg, "plant.nominal")
     gains = cfg["observer.gains"] if fx["observer_gains"] else cfg["observer.gains_printed"]
@@ -135,7 +140,7 @@ def build(cfg: dict[str, Any], *, observer_learn: bool = True, controller_learn:
     dt = cfg["simulation.dt"]
     return Model(
         plant=plant, observer=observer, controller=controller, reference=reference,
-        q0=q0, dq0=_arr(cfg["initial.dq"]), i0=_arr(cfg["initial.current"]),
+        sensors=sensors, actuator=actuator, q0=q0, dq0=_arr(cfg["initial.dq"]), i0=_arr(cfg["initial.current"]),
         dt=_arr(dt), max_state=_arr(cfg["simulation.max_state"]),
         n_steps=int(round(cfg["simulation.duration"] / dt)), substeps=int(cfg["simulation.substeps"]),
         weights_every=int(cfg["simulation.weights_every"]), n_nodes=nodes, true_states=true_states,
@@ -146,7 +151,7 @@ def build(cfg: dict[str, Any], *, observer_learn: bool = True, controller_learn:
 #: joint or task axis (suffix _1, _2 in tables).
 SIGNALS: dict[str, tuple[str, str]] = {
     "t": ("s", "time of the sample"),
-    "q": ("rad", "joint positions (actual = measured)"),
+    "q": ("rad", "joint positions (actual)"),
     "dq": ("rad/s", "joint velocities (actual)"),
     "i": ("A", "armature currents (actual)"),
     "q_hat": ("rad", "observer x̂1"),
@@ -158,10 +163,11 @@ SIGNALS: dict[str, tuple[str, str]] = {
     "dX_hat": ("m/s", "end-effector velocity J(q) x̂2 (observed)"),
     "X_r": ("m", "reference position"),
     "dX_r": ("m/s", "reference velocity"),
-    "F_e": ("N", "measured contact force"),
+    "F_e": ("N", "contact force (actual)"),
+    "F_meas": ("N", "contact force as measured by the controller (noise, filter; = F_e when ideal)"),
     "F_d": ("N", "desired contact force"),
     "F_ref": ("N", "force reference used by the controller"),
-    "u": ("V", "armature voltages"),
+    "u": ("V", "armature voltages applied (after limits and delay)"),
     "contact": ("-", "controller mode per task axis (1 = contact)"),
     "z1": ("m/s", "ẑ1 = r̂, filtered tracking error (Eq. 44)"),
     "z2": ("A", "ẑ2 = x̂3 - α (Eq. 46)"),
@@ -174,16 +180,19 @@ SIGNALS: dict[str, tuple[str, str]] = {
 
 
 def init_state(m: Model):
-    """Initial (plant, observer, controller) states of a run."""
+    """Initial (plant, observer, controller, auxiliary) states of a run.
+
+    The auxiliary state holds the force-filter output and the queue of delayed voltages."""
     n = m.q0.shape[0]
     ps = plant_mod.PlantState(m.q0, m.dq0, m.i0)
     os_ = m.observer.init(m.q0, m.n_nodes)
     cs = m.controller.init(n, m.n_nodes)
-    return ps, os_, cs
+    aux = dict(F_filt=jnp.zeros(n), u_queue=jnp.zeros((m.actuator.delay_samples, n)))
+    return ps, os_, cs, aux
 
 
 #: Signals recorded inside the loop; the others of SIGNALS are derived after it.
-_RAW = ("q", "dq", "i", "q_hat", "dq_hat", "i_hat", "F_e", "F_ref", "u", "contact",
+_RAW = ("q", "dq", "i", "q_hat", "dq_hat", "i_hat", "F_e", "F_meas", "F_ref", "u", "contact",
         "z1", "z2", "alpha", "nn_o", "nn1", "nn2", "phi_alpha")
 #: Signals of step 2, evaluated before the loop (:func:`references`).
 _REF = ("X_r", "dX_r", "F_d")
@@ -196,22 +205,30 @@ def references(m: Model, t):
     return X_r, dX_r, ref_mod.desired_force(m.reference, t, X_r.shape[0])
 
 
-def control_step(m: Model, k, ps, os_, cs, refs=None):
+def control_step(m: Model, k, ps, os_, cs, aux, refs=None):
     """One sample of the closed loop (steps 1-5 above). Returns new states, u and the record.
 
     ``refs`` are :func:`references` at t_k if already evaluated."""
     t = k * m.dt
     X = m.plant.robot.fk(ps.q)
     F_e = wall_force(m.plant.wall, X)
+    q_m, F_m, F_filt = sens.measure(m.sensors, aux["F_filt"], k, ps.q, F_e, m.dt)
     X_r, dX_r, F_d = references(m, t) if refs is None else refs
     x2 = ps.dq if m.true_states else os_.x2
     x3 = ps.i if (m.true_states or m.measured_current) else os_.x3
-    cs2, u, out = m.controller.step(cs, X_r, dX_r, F_d, ps.q, x2, x3, F_e, m.dt)
-    os2, nn_o = m.observer.step(os_, ps.q, u, F_e, m.dt)
+    cs2, u_cmd, out = m.controller.step(cs, X_r, dX_r, F_d, q_m, x2, x3, F_m, m.dt)
+    u_cmd = sens.saturate(m.actuator, u_cmd)
+    if m.actuator.delay_samples:
+        queue = jnp.concatenate([aux["u_queue"], u_cmd[None]])
+        u, queue = queue[0], queue[1:]
+    else:
+        u, queue = u_cmd, aux["u_queue"]
+    os2, nn_o = m.observer.step(os_, q_m, u, F_m, m.dt)
     ps2 = plant_mod.rk4_step(m.plant, t, ps, u, m.dt, m.substeps)
     rec = dict(q=ps.q, dq=ps.dq, i=ps.i, q_hat=os_.x1, dq_hat=os_.x2, i_hat=os_.x3, X_r=X_r, dX_r=dX_r,
-               F_e=F_e, F_d=F_d, u=u, nn_o=nn_o, **{k_: out[k_] for k_ in ("F_ref", "contact", "z1", "z2", "alpha", "nn1", "nn2", "phi_alpha")})
-    return ps2, os2, cs2, u, rec
+               F_e=F_e, F_meas=F_m, F_d=F_d, u=u, nn_o=nn_o,
+               **{k_: out[k_] for k_ in ("F_ref", "contact", "z1", "z2", "alpha", "nn1", "nn2", "phi_alpha")})
+    return ps2, os2, cs2, dict(F_filt=F_filt, u_queue=queue), u, rec
 
 
 def _healthy(x, ps, os_, u, bound):
@@ -222,7 +239,8 @@ def _healthy(x, ps, os_, u, bound):
 
 def derived_signals(m: Model, raw: dict, t):
     """Add the signals computed from recorded ones (X, dX, X_hat, dX_hat, t), vectorised over time."""
-    r_act, r0 = m.plant.robot, m.observer.robot
+    r_act = m.plant.robot
+    r0 = getattr(m.observer, "robot", r_act)
     sig = dict(raw)
     sig["t"] = t
     sig["X"] = jax.vmap(r_act.fk)(raw["q"])
@@ -240,9 +258,9 @@ def _run(m: Model):
     def inner(carry, refs):
         nonlocal sizes
         k, x, div, t_div = carry
-        ps, os_, cs = unravel(x)
-        ps2, os2, cs2, u, rec = control_step(m, k, ps, os_, cs, refs)
-        x2 = ravel_pytree((ps2, os2, cs2))[0]
+        ps, os_, cs, aux = unravel(x)
+        ps2, os2, cs2, aux2, u, rec = control_step(m, k, ps, os_, cs, aux, refs)
+        x2 = ravel_pytree((ps2, os2, cs2, aux2))[0]
         bad = (~div) & (~_healthy(x2, ps2, os2, u, m.max_state))
         keep = div | bad
         # from the first bad sample on the states are held (one select on the packed state)
@@ -254,11 +272,11 @@ def _run(m: Model):
 
     def outer(carry, refs):
         carry, recs = jax.lax.scan(inner, carry, refs, length=B, unroll=UNROLL)
-        _, os_, cs = unravel(carry[1])
+        _, os_, cs, _ = unravel(carry[1])
         return carry, (recs, dict(W_o=os_.W, W1=cs.W1, W2=cs.W2))
 
-    ps, os_, cs = init_state(m)
-    x0, unravel = ravel_pytree((ps, os_, cs))
+    x0, unravel = ravel_pytree(init_state(m))
+    _, os_, cs, _ = unravel(x0)
     carry0 = (jnp.zeros((), jnp.int64), x0, jnp.array(False), jnp.array(jnp.nan))
     # the references depend on time only: evaluate them for every sample before the loop
     k_all = jnp.arange(n_blocks * B, dtype=jnp.int64)
@@ -282,7 +300,7 @@ def _run(m: Model):
     weights = {k: jnp.concatenate([w0[None], w]) for k, w0, w in
                ((k, dict(W_o=os_.W, W1=cs.W1, W2=cs.W2)[k], weights[k]) for k in weights)}
     weights["t"] = (jnp.arange(0, n_blocks + 1) * B) * m.dt
-    ps_f, os_f, cs_f = unravel(carry[1])
+    ps_f, os_f, cs_f, _ = unravel(carry[1])
     final = dict(plant=ps_f, observer=os_f, controller=cs_f)
     return derived_signals(m, raw, t), weights, diverged, t_div, final
 

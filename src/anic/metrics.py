@@ -34,6 +34,7 @@ METRICS: dict[str, tuple[str, str]] = {
     "max_abs_voltage_V": ("V", "max |u_i|, t >= 1 s"),
     "max_abs_current_A": ("A", "max |I_i|, t >= 1 s"),
     "rms_voltage_step_V": ("V", "RMS of |u_k - u_(k-1)| sample to sample, t >= 1 s (chatter)"),
+    "saturated_fraction": ("-", "fraction of samples, t >= 1 s, with some |u_i| at the voltage limit (0 without a limit)"),
     "max_abs_nn1_N": ("N", "max |Ŵ1^T φ1| (how much controller network 1 contributes)"),
     "max_abs_nn2_V": ("V", "max |Ŵ2^T φ2| (how much controller network 2 contributes)"),
     "diverged": ("-", "true if the run left the finite/bounded region"),
@@ -66,8 +67,10 @@ def contact_windows(t, contact_x, settle=CONTACT_SETTLE_S):
     return c & (t - t_entry >= settle), t[entries]
 
 
-def compute(sig: dict, diverged: bool = False, diverged_at_s: float | None = None) -> dict:
-    """Metrics of one run from its recorded signals (numpy arrays, see engine.SIGNALS)."""
+def compute(sig: dict, diverged: bool = False, diverged_at_s: float | None = None, voltage_limit: float = 0.0) -> dict:
+    """Metrics of one run from its recorded signals (numpy arrays, see engine.SIGNALS).
+
+    ``voltage_limit`` [V] (``actuator.voltage_limit``; 0 = none) defines ``saturated_fraction``."""
     t = np.asarray(sig["t"])
     dt = float(t[1] - t[0]) if len(t) > 1 else 0.0
     valid = np.isfinite(np.asarray(sig["q"])).all(axis=1)
@@ -93,6 +96,7 @@ def compute(sig: dict, diverged: bool = False, diverged_at_s: float | None = Non
         "max_abs_voltage_V": _max_abs(sig["u"], late),
         "max_abs_current_A": _max_abs(sig["i"], late),
         "rms_voltage_step_V": _rms_norm(np.diff(sig["u"], axis=0, prepend=sig["u"][:1]), late),
+        "saturated_fraction": float(np.mean(np.any(np.abs(sig["u"][late]) >= voltage_limit * (1 - 1e-9), axis=1))) if voltage_limit > 0 and late.any() else 0.0,
         "max_abs_nn1_N": _max_abs(sig["nn1"], valid),
         "max_abs_nn2_V": _max_abs(sig["nn2"], valid),
         "diverged": bool(diverged),

@@ -20,6 +20,7 @@ from ._pytree import pytree
 from .contact import Wall, wall_force
 from .motor import MotorParams, current_rate, torque
 from .robots.base import inv, potential_energy
+from .sensors import ActuatorParams, limit_current_rate
 
 
 @pytree
@@ -59,6 +60,7 @@ class PlantParams:
     v_smooth: float
     disturbance: Disturbance
     wall: Wall
+    actuator: ActuatorParams | None = None  # current limit of the drive (sensors.py), None = ideal
 
 
 def friction(p: PlantParams, dq):
@@ -74,6 +76,8 @@ def rhs(p: PlantParams, t, x: PlantState, u):
     tau = torque(p.motor, i) - r.coriolis(q, dq) @ dq - r.gravity(q) - friction(p, dq) - p.disturbance.tau(t) - r.jacobian(q).T @ F_e
     ddq = inv(r.mass(q)) @ tau
     di = current_rate(p.motor, i, dq, u, p.disturbance.voltage(t))
+    if p.actuator is not None:
+        di = limit_current_rate(p.actuator, i, di)
     return PlantState(dq, ddq, di)
 
 

@@ -79,7 +79,7 @@ def run(source: str | Path | None = "case1", overrides: dict[str, Any] | None = 
     wall = time.perf_counter() - t0
     sig = {k: np.asarray(v) for k, v in sig.items()}
     weights = {k: np.asarray(v) for k, v in weights.items()}
-    metrics = compute(sig, bool(div), float(t_div))
+    metrics = compute(sig, bool(div), float(t_div), voltage_limit=cfg["actuator.voltage_limit"])
     metrics["wall_time_s"] = wall
     metrics["compile_time_s"] = t_compile if fresh else 0.0
     return RunResult(cfg, sig, weights, metrics, m)

@@ -1,0 +1,94 @@
+"""Sensors and actuator limits: what the controller measures and what the motors receive.
+
+All off in the paper's presets (ideal sensors, unlimited voltage). Each option is switched on
+by a static flag set when the model is built (so an ideal run pays nothing for it), while
+its size is an array leaf (so Monte Carlo studies can vary it without recompiling).
+
+Measured joint positions: $q_m = Q(q + n_q)$, $n_q \\sim N(0, \\sigma_q^2)$, Q rounding to an
+encoder of N counts per turn (step 2π/N). Measured force: $F_m = F_e + n_F$, then a first-order
+low-pass $\\tau_F \\dot F_f = F_m - F_f$ (discretised exactly at dt). The noise of sample k is
+drawn from ``fold_in(PRNGKey(seed), k)``: the same seed gives the same noise, whatever runs
+before or beside it.
+
+Actuators: the voltage is clipped to ±V_max; a current limit stops the armature current from
+growing beyond ±I_max (the drive cuts the voltage back; applied inside the plant's RHS); a delay
+of d samples applies at t_k the voltage computed at t_(k-d) (zero before the first).
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+from ._pytree import pytree, static
+
+
+@pytree
+class SensorParams:
+    encoder_step: float  # rad (2 pi / counts)
+    q_noise_std: float  # rad
+    force_noise_std: float  # N
+    force_filter_tau: float  # s
+    seed: object  # uint32 key data
+    quantise: bool = static(False)
+    noisy: bool = static(False)
+    filtered: bool = static(False)
+
+
+@pytree
+class ActuatorParams:
+    voltage_limit: float  # V
+    current_limit: float  # A
+    delay_samples: int = static(0)
+    limit_voltage: bool = static(False)
+    limit_current: bool = static(False)
+
+
+def from_config(cfg) -> tuple[SensorParams, ActuatorParams]:
+    counts = int(cfg["sensors.encoder_counts"])
+    sp = SensorParams(
+        encoder_step=jnp.asarray(2 * jnp.pi / counts if counts else 0.0),
+        q_noise_std=jnp.asarray(cfg["sensors.q_noise_std"]),
+        force_noise_std=jnp.asarray(cfg["sensors.force_noise_std"]),
+        force_filter_tau=jnp.asarray(cfg["sensors.force_filter_tau"]),
+        seed=jax.random.key_data(jax.random.PRNGKey(int(cfg["sensors.seed"]))),
+        quantise=counts > 0,
+        noisy=cfg["sensors.q_noise_std"] > 0 or cfg["sensors.force_noise_std"] > 0,
+        filtered=cfg["sensors.force_filter_tau"] > 0,
+    )
+    ap = ActuatorParams(
+        voltage_limit=jnp.asarray(cfg["actuator.voltage_limit"]),
+        current_limit=jnp.asarray(cfg["actuator.current_limit"]),
+        delay_samples=int(cfg["actuator.delay_samples"]),
+        limit_voltage=cfg["actuator.voltage_limit"] > 0,
+        limit_current=cfg["actuator.current_limit"] > 0,
+    )
+    return sp, ap
+
+
+def measure(p: SensorParams, F_filt, k, q, F_e, dt):
+    """Measured (q_m, F_m) at sample k and the new filter state."""
+    if p.noisy:
+        key = jax.random.fold_in(jax.random.wrap_key_data(p.seed), k)
+        kq, kf = jax.random.split(key)
+        q = q + p.q_noise_std * jax.random.normal(kq, q.shape, q.dtype)
+        F_e = F_e + p.force_noise_std * jax.random.normal(kf, F_e.shape, F_e.dtype)
+    if p.quantise:
+        q = jnp.round(q / p.encoder_step) * p.encoder_step
+    if p.filtered:
+        a = 1.0 - jnp.exp(-dt / p.force_filter_tau)
+        F_filt = F_filt + a * (F_e - F_filt)
+        F_e = F_filt
+    return q, F_e, F_filt
+
+
+def saturate(p: ActuatorParams, u):
+    """Voltage limit ±V_max (no-op when off)."""
+    return jnp.clip(u, -p.voltage_limit, p.voltage_limit) if p.limit_voltage else u
+
+
+def limit_current_rate(p: ActuatorParams, i, di):
+    """Current limit: dI/dt may not push |I| beyond I_max."""
+    if not p.limit_current:
+        return di
+    return jnp.where((jnp.abs(i) >= p.current_limit) & (di * i > 0), 0.0, di)

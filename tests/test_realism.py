@@ -1,0 +1,88 @@
+"""Realism options (sensors.py): limits, quantisation, noise, filter, delay; the realistic preset;
+determinism (same scenario and seed -> bit-identical outputs)."""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import anic
+from anic import sensors
+from anic.config import resolve
+from conftest import cached_run
+
+LIMITS = {"actuator.voltage_limit": 48.0, "sensors.encoder_counts": 65536, "sensors.force_noise_std": 0.5,
+          "actuator.delay_samples": 1}
+
+
+def test_measure_quantises_adds_seeded_noise_and_filters():
+    sp, _ = sensors.from_config(resolve("case1", {"sensors.encoder_counts": 1024, "sensors.q_noise_std": 1e-3,
+                                                  "sensors.force_noise_std": 0.5, "sensors.force_filter_tau": 0.01}))
+    q, F = jnp.array([0.3, -1.2]), jnp.array([50.0, 0.0])
+    qm, Fm, Ff = sensors.measure(sp, jnp.zeros(2), 7, q, F, 1e-3)
+    step = 2 * np.pi / 1024
+    np.testing.assert_allclose(np.asarray(qm) / step, np.round(np.asarray(qm) / step), atol=1e-9)
+    assert np.all(np.abs(np.asarray(qm - q)) < step / 2 + 5e-3)
+    # same sample index -> same noise; another index -> other noise
+    qm2, Fm2, _ = sensors.measure(sp, jnp.zeros(2), 7, q, F, 1e-3)
+    assert np.array_equal(qm, qm2) and np.array_equal(Fm, Fm2)
+    _, Fm3, _ = sensors.measure(sp, jnp.zeros(2), 8, q, F, 1e-3)
+    assert not np.array_equal(Fm, Fm3)
+    # first-order filter: one step from 0 moves by 1 - exp(-dt/tau) of the way
+    a = 1 - np.exp(-0.1)
+    assert abs(float(Fm[1]) - float(Ff[1])) < 1e-12 and abs(float(Fm[0]) / 50.0 - a) < 0.05
+
+
+def test_voltage_limit_alone_breaks_force_regulation():
+    """The prototype's finding, reproduced: at +-48 V with the paper's gains the force is lost."""
+    m = cached_run("case1", {"actuator.voltage_limit": 48.0}).metrics
+    ok = cached_run("case1").metrics
+    assert m["max_abs_voltage_V"] <= 48.0 + 1e-9
+    assert m["peak_contact_force_N"] > 100.0
+    assert m["rms_force_err_contact_N"] > 10 * ok["rms_force_err_contact_N"]
+
+
+def test_one_sample_delay_alone_diverges_and_keeps_its_data():
+    r = cached_run("case1", {"actuator.delay_samples": 1})
+    m, s = r.metrics, r.signals
+    assert m["diverged"] and m["diverged_at_s"] < 1.0
+    before = s["t"] < m["diverged_at_s"]
+    assert np.isfinite(s["q"][before]).all() and np.isnan(s["q"][~before]).all()
+
+
+def test_delay_shifts_the_applied_voltage_by_one_sample():
+    a = cached_run("case1", {"simulation.duration": 2.0, "actuator.delay_samples": 1, "simulation.max_state": 1e9}).signals
+    assert np.all(a["u"][0] == 0.0)  # nothing applied before the first computed voltage
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_realistic_preset_meets_its_bounds(seed):
+    """docs/realism.md: under all four limits at once the redesigned loop keeps regulating."""
+    m = cached_run("case1_realistic", {"sensors.seed": seed}).metrics
+    assert not m["diverged"]
+    assert m["max_abs_voltage_V"] <= 48.0 + 1e-9
+    assert m["rms_pos_err_free_m"] <= 0.010
+    assert m["rms_force_err_contact_N"] <= 2.5
+    assert m["max_abs_force_err_contact_N"] <= 5.0
+    assert m["peak_contact_force_N"] <= 55.0
+    assert m["saturated_fraction"] <= 0.01
+    assert m["contact_entries"] == 3
+
+
+def test_paper_gains_fail_under_the_same_limits():
+    m = cached_run("case1", LIMITS).metrics
+    assert m["diverged"] or m["rms_force_err_contact_N"] > 10.0
+
+
+def test_same_scenario_and_seed_give_bit_identical_outputs():
+    ov = {"simulation.duration": 2.0, "sensors.q_noise_std": 1e-4, "sensors.force_noise_std": 0.5, "sensors.seed": 3}
+    a = anic.run("case1", ov)
+    anic.rundir._COMPILED.clear()  # a fresh compilation too
+    b = anic.run("case1", ov)
+    for k in a.signals:
+        assert np.array_equal(a.signals[k], b.signals[k], equal_nan=True), k
+    for k in a.weights:
+        assert np.array_equal(a.weights[k], b.weights[k]), k
+    c = anic.run("case1", {**ov, "sensors.seed": 4})
+    assert not np.array_equal(a.signals["F_meas"], c.signals["F_meas"])
