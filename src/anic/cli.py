@@ -2,6 +2,7 @@
 
     anic run PRESET|FILE.toml [--out DIR] [--variant corrected|as_printed] [--set KEY=VALUE]... [--no-figures]
     anic config PRESET|FILE.toml [--variant ...] [--set KEY=VALUE]...
+    anic compare PRESET|FILE.toml [--out DIR] [--only NAME,...] [--set KEY=VALUE]... [--no-figures]
     anic presets
 
 Exit status: 0 success, 2 bad input (one line naming the key), 3 the run diverged.
@@ -74,6 +75,24 @@ def cmd_run(a) -> int:
     return 0
 
 
+def cmd_compare(a) -> int:
+    from .compare import compare, select
+
+    overrides = _overrides(a.set)
+    resolve(a.scenario, overrides)  # validate before anything is written
+    select(a.only)
+    enable_compilation_cache()
+    out = Path(a.out) if a.out else Path("out") / f"compare_{Path(a.scenario).stem}"
+    results = compare(a.scenario, overrides, only=a.only, out=out, figures=not a.no_figures,
+                      case=_case_of(a.scenario), log=_log)
+    print((out / "comparison.md").read_text())
+    _log(f"wrote {out}/ (comparison.md, comparison.csv, figures/, one run directory per entry)")
+    n_div = sum(r.metrics["diverged"] for r in results.values())
+    if n_div:
+        _log(f"{n_div} of {len(results)} entries diverged (see the diverged column)")
+    return 0
+
+
 def cmd_config(a) -> int:
     cfg = resolve(a.scenario, _overrides(a.set), a.variant)
     sys.stdout.write(to_toml(cfg, version=__version__))
@@ -103,6 +122,13 @@ def parser() -> argparse.ArgumentParser:
     r.add_argument("--out", help="output directory (default: out/<scenario>)")
     r.add_argument("--no-figures", action="store_true", help="skip the figures")
     r.set_defaults(func=cmd_run)
+    cp = sub.add_parser("compare", help="run several controllers/ablations on the same scenario and tabulate them")
+    cp.add_argument("scenario", help="preset name or path to a scenario .toml")
+    cp.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a scenario key (repeatable)")
+    cp.add_argument("--only", metavar="NAME,...", help="comma-separated entries (default: all; see docs/results.md)")
+    cp.add_argument("--out", help="output directory (default: out/compare_<scenario>)")
+    cp.add_argument("--no-figures", action="store_true", help="skip the per-entry figure sets (overlays are still drawn)")
+    cp.set_defaults(func=cmd_compare)
     c = sub.add_parser("config", help="print the fully resolved scenario as TOML (every key, units in comments)")
     scenario_args(c)
     c.set_defaults(func=cmd_config)

@@ -56,18 +56,20 @@ def _compiled(m: Model):
 
 
 def run(source: str | Path | None = "case1", overrides: dict[str, Any] | None = None, variant: str | None = None,
-        *, config: dict[str, Any] | None = None, log: Callable[[str], None] | None = None, **ablation) -> RunResult:
+        *, config: dict[str, Any] | None = None, model: Model | None = None, log: Callable[[str], None] | None = None,
+        **ablation) -> RunResult:
     """Resolve a scenario, simulate it and compute its metrics.
 
     ``source`` is a preset name or a TOML path; ``overrides`` dotted keys; ``variant``
     ``corrected``/``as_printed``. Pass ``config`` (an already resolved scenario) instead
-    to skip resolution. Extra keywords (``true_states``, ``observer_learn``,
-    ``controller_learn``, ``robust``) are passed to :func:`anic.build`. Raises
-    :class:`anic.ConfigError` on bad input.
+    to skip resolution, and ``model`` (built from that config, possibly with other blocks,
+    e.g. a baseline controller) to skip building. Extra keywords (``true_states``,
+    ``observer_learn``, ``controller_learn``, ``robust``) are passed to :func:`anic.build`.
+    Raises :class:`anic.ConfigError` on bad input.
     """
     cfg = config if config is not None else resolve(source, overrides, variant)
     say = log or (lambda s: None)
-    m = build(cfg, **ablation)
+    m = model if model is not None else build(cfg, **ablation)
     t0 = time.perf_counter()
     fn, fresh = _compiled(m)
     t_compile = time.perf_counter() - t0
