@@ -62,6 +62,8 @@ def cmd_run(a) -> int:
     enable_compilation_cache()
     name = Path(a.scenario).stem
     out = Path(a.out) if a.out else Path("out") / (name if not a.variant or a.variant == "corrected" else f"{name}_{a.variant}")
+    if out.exists() and not out.is_dir():
+        raise ConfigError("--out", f"{str(out)!r} exists and is not a directory")
     res = run(config=cfg, log=_log)
     write(res, out, figures=not a.no_figures, case=_case_of(a.scenario), log=_log)
     m = res.metrics
@@ -83,6 +85,8 @@ def cmd_compare(a) -> int:
     select(a.only)
     enable_compilation_cache()
     out = Path(a.out) if a.out else Path("out") / f"compare_{Path(a.scenario).stem}"
+    if out.exists() and not out.is_dir():
+        raise ConfigError("--out", f"{str(out)!r} exists and is not a directory")
     results = compare(a.scenario, overrides, only=a.only, out=out, figures=not a.no_figures,
                       case=_case_of(a.scenario), log=_log)
     print((out / "comparison.md").read_text())

@@ -250,22 +250,41 @@ def derived_signals(m: Model, raw: dict, t):
     return {k: sig[k] for k in SIGNALS}
 
 
+def _advance(m: Model, unravel, k, x, div, t_div, refs):
+    """One sample on the packed state, with the divergence hold. Returns the new packed state,
+    the divergence flag and time, the record of sample k and whether that sample is valid."""
+    ps, os_, cs, aux = unravel(x)
+    ps2, os2, cs2, aux2, u, rec = control_step(m, k, ps, os_, cs, aux, refs)
+    x2 = ravel_pytree((ps2, os2, cs2, aux2))[0]
+    bad = (~div) & (~_healthy(x2, ps2, os2, u, m.max_state))
+    keep = div | bad
+    # from the first bad sample on the states are held (one select on the packed state)
+    x2 = jnp.where(keep, x, x2)
+    t_div = jnp.where(bad, k * m.dt, t_div)
+    return x2, keep, t_div, rec, ~keep
+
+
+def _start(m: Model, n_samples: int, block: int):
+    """Initial packed state, its unravel function and the references of every sample."""
+    x0, unravel = ravel_pytree(init_state(m))
+    carry0 = (jnp.zeros((), jnp.int64), x0, jnp.array(False), jnp.array(jnp.nan))
+    # the references depend on time only: evaluate them for every sample before the loop
+    k_all = jnp.arange(n_samples, dtype=jnp.int64)
+    refs = jax.vmap(lambda k: references(m, k * m.dt))(k_all)
+    refs = jax.tree_util.tree_map(lambda a: a.reshape((n_samples // block, block) + a.shape[1:]), refs)
+    return carry0, unravel, refs
+
+
 def _run(m: Model):
     B = m.weights_every
     n_blocks = -(-m.n_steps // B)
     sizes = None
+    carry0, unravel, refs = _start(m, n_blocks * B, B)
 
     def inner(carry, refs):
         nonlocal sizes
         k, x, div, t_div = carry
-        ps, os_, cs, aux = unravel(x)
-        ps2, os2, cs2, aux2, u, rec = control_step(m, k, ps, os_, cs, aux, refs)
-        x2 = ravel_pytree((ps2, os2, cs2, aux2))[0]
-        bad = (~div) & (~_healthy(x2, ps2, os2, u, m.max_state))
-        keep = div | bad
-        # from the first bad sample on the states are held (one select on the packed state)
-        x2 = jnp.where(keep, x, x2)
-        t_div = jnp.where(bad, k * m.dt, t_div)
+        x2, keep, t_div, rec, _ = _advance(m, unravel, k, x, div, t_div, refs)
         sizes = [(name, rec[name].shape) for name in _RAW]
         flat = jnp.concatenate([jnp.ravel(rec[name]) for name in _RAW])
         return (k + 1, x2, keep, t_div), flat
@@ -275,13 +294,7 @@ def _run(m: Model):
         _, os_, cs, _ = unravel(carry[1])
         return carry, (recs, dict(W_o=os_.W, W1=cs.W1, W2=cs.W2))
 
-    x0, unravel = ravel_pytree(init_state(m))
-    _, os_, cs, _ = unravel(x0)
-    carry0 = (jnp.zeros((), jnp.int64), x0, jnp.array(False), jnp.array(jnp.nan))
-    # the references depend on time only: evaluate them for every sample before the loop
-    k_all = jnp.arange(n_blocks * B, dtype=jnp.int64)
-    refs = jax.vmap(lambda k: references(m, k * m.dt))(k_all)
-    refs = jax.tree_util.tree_map(lambda a: a.reshape((n_blocks, B) + a.shape[1:]), refs)
+    _, os_, cs, _ = unravel(carry0[1])
     carry, (flat, weights) = jax.lax.scan(outer, carry0, refs, length=n_blocks)
     flat = flat.reshape((n_blocks * B, -1))[: m.n_steps]
     t = jnp.arange(m.n_steps) * m.dt
@@ -305,8 +318,33 @@ def _run(m: Model):
     return derived_signals(m, raw, t), weights, diverged, t_div, final
 
 
+def _run_metrics(m: Model):
+    """The same loop as :func:`_run`, but it keeps no time series: the metrics of
+    :mod:`anic.metrics` are accumulated inside the loop (``metrics.online_*``), so the memory
+    of a batch does not grow with the duration. Returns a dict of scalar metrics."""
+    from . import metrics as met
+
+    carry0, unravel, refs = _start(m, m.n_steps, 1)
+    refs = jax.tree_util.tree_map(lambda a: a[:, 0], refs)
+    n = m.q0.shape[0]
+
+    def body(carry, refs):
+        (k, x, div, t_div), acc = carry
+        x2, keep, t_div, rec, valid = _advance(m, unravel, k, x, div, t_div, refs)
+        ps, _, _, _ = unravel(x)
+        rec["X"] = m.plant.robot.fk(ps.q)
+        acc = met.online_update(acc, rec, k * m.dt, valid, m.actuator.voltage_limit if m.actuator.limit_voltage else 0.0)
+        return ((k + 1, x2, keep, t_div), acc), None
+
+    (carry, acc), _ = jax.lax.scan(body, (carry0, met.online_init(n)), refs, length=m.n_steps)
+    out = met.online_finalize(acc, m.dt)
+    out["diverged"], out["diverged_at_s"] = carry[2], carry[3]
+    return out
+
+
 _run_jit = jax.jit(_run)
 _run_batch_jit = jax.jit(jax.vmap(_run))
+_run_metrics_batch_jit = jax.jit(jax.vmap(_run_metrics))
 
 
 def simulate(m: Model):
@@ -318,6 +356,12 @@ def simulate(m: Model):
 def simulate_batch(models: Model):
     """Run a batch of models stacked along a leading axis (same static structure) under vmap."""
     return _run_batch_jit(models)
+
+
+def simulate_metrics_batch(models: Model):
+    """Metrics only (no time series) of a batch of stacked models, computed inside the loop:
+    a dict of arrays of shape (B,). Memory stays O(B), whatever the duration."""
+    return _run_metrics_batch_jit(models)
 
 
 def stack(models: list[Model]) -> Model:

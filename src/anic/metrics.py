@@ -103,3 +103,82 @@ def compute(sig: dict, diverged: bool = False, diverged_at_s: float | None = Non
         "diverged_at_s": None if not diverged or diverged_at_s is None or not np.isfinite(diverged_at_s) else float(diverged_at_s),
     }
     return out
+
+
+# --- the same metrics, accumulated inside the compiled loop (Monte Carlo studies) ---------
+# Each is a running sum / count / max over the same windows as :func:`compute`; a test
+# (tests/test_metrics.py) checks that both give the same numbers on the same run.
+
+ONLINE_KEYS = ("rms_pos_err_free_m", "rms_pos_err_x_free_m", "rms_pos_err_y_free_m", "rms_force_err_contact_N",
+               "max_abs_force_err_contact_N", "rms_y_err_contact_m", "peak_contact_force_N", "contact_time_s",
+               "contact_entries", "rms_vel_obs_err_rad_s", "rms_current_obs_err_A", "max_abs_voltage_V",
+               "max_abs_current_A", "rms_voltage_step_V", "saturated_fraction", "max_abs_nn1_N", "max_abs_nn2_V")
+
+
+def online_init(n: int) -> dict:
+    import jax.numpy as jnp
+
+    z = jnp.zeros(())
+    names = ["free_n", "free_e2", "free_x2", "free_y2", "c_n", "c_f2", "c_fmax", "c_y2", "peak_F", "contact_n",
+             "entries", "valid_n", "late_n", "v2", "i2", "umax", "imax", "du2", "sat_n", "nn1", "nn2"]
+    acc = {k: z for k in names}
+    acc.update(prev_contact=z, t_entry=jnp.asarray(jnp.inf), u_prev=jnp.zeros(n), first=jnp.ones(()))
+    return acc
+
+
+def online_update(acc: dict, rec: dict, t, valid, voltage_limit=0.0) -> dict:
+    """Fold sample ``rec`` (the record of one loop step) at time t into the accumulators."""
+    import jax.numpy as jnp
+
+    v = valid.astype(jnp.float64)
+    c = rec["contact"][0] > 0.5
+    entered = c & (acc["prev_contact"] < 0.5)
+    t_entry = jnp.where(entered, t, acc["t_entry"])
+    E = rec["X_r"] - rec["X"]
+    F_err = rec["F_d"][0] - rec["F_e"][0]
+    free = v * ((jnp.all(rec["contact"] < 0.5)) & (t >= FREE_AFTER_S))
+    win = v * (c & (t - t_entry >= CONTACT_SETTLE_S))
+    late = v * (t >= OBSERVER_AFTER_S)
+    du = jnp.where(acc["first"] > 0.5, 0.0, jnp.sum((rec["u"] - acc["u_prev"]) ** 2))
+    sat = jnp.where(voltage_limit > 0, jnp.any(jnp.abs(rec["u"]) >= voltage_limit * (1 - 1e-9)), False)
+    mx = lambda a, x, w: jnp.where(w > 0, jnp.maximum(a, x), a)
+    return dict(
+        free_n=acc["free_n"] + free, free_e2=acc["free_e2"] + free * jnp.sum(E**2),
+        free_x2=acc["free_x2"] + free * E[0] ** 2, free_y2=acc["free_y2"] + free * E[1] ** 2,
+        c_n=acc["c_n"] + win, c_f2=acc["c_f2"] + win * F_err**2, c_fmax=mx(acc["c_fmax"], jnp.abs(F_err), win),
+        c_y2=acc["c_y2"] + win * E[1] ** 2, peak_F=mx(acc["peak_F"], rec["F_e"][0], v),
+        contact_n=acc["contact_n"] + v * c, entries=acc["entries"] + v * entered, valid_n=acc["valid_n"] + v,
+        late_n=acc["late_n"] + late, v2=acc["v2"] + late * jnp.sum((rec["dq"] - rec["dq_hat"]) ** 2),
+        i2=acc["i2"] + late * jnp.sum((rec["i"] - rec["i_hat"]) ** 2),
+        umax=mx(acc["umax"], jnp.max(jnp.abs(rec["u"])), late), imax=mx(acc["imax"], jnp.max(jnp.abs(rec["i"])), late),
+        du2=acc["du2"] + late * du, sat_n=acc["sat_n"] + late * sat,
+        nn1=mx(acc["nn1"], jnp.max(jnp.abs(rec["nn1"])), v), nn2=mx(acc["nn2"], jnp.max(jnp.abs(rec["nn2"])), v),
+        prev_contact=c.astype(jnp.float64), t_entry=t_entry, u_prev=rec["u"], first=jnp.zeros(()),
+    )
+
+
+def online_finalize(acc: dict, dt) -> dict:
+    """Metrics from the accumulators (NaN where :func:`compute` gives None)."""
+    import jax.numpy as jnp
+
+    rms = lambda s, n: jnp.where(n > 0, jnp.sqrt(s / jnp.maximum(n, 1)), jnp.nan)
+    mx = lambda a, n: jnp.where(n > 0, a, jnp.nan)
+    return {
+        "rms_pos_err_free_m": rms(acc["free_e2"], acc["free_n"]),
+        "rms_pos_err_x_free_m": rms(acc["free_x2"], acc["free_n"]),
+        "rms_pos_err_y_free_m": rms(acc["free_y2"], acc["free_n"]),
+        "rms_force_err_contact_N": rms(acc["c_f2"], acc["c_n"]),
+        "max_abs_force_err_contact_N": mx(acc["c_fmax"], acc["c_n"]),
+        "rms_y_err_contact_m": rms(acc["c_y2"], acc["c_n"]),
+        "peak_contact_force_N": mx(acc["peak_F"], acc["valid_n"]),
+        "contact_time_s": acc["contact_n"] * dt,
+        "contact_entries": acc["entries"],
+        "rms_vel_obs_err_rad_s": rms(acc["v2"], acc["late_n"]),
+        "rms_current_obs_err_A": rms(acc["i2"], acc["late_n"]),
+        "max_abs_voltage_V": mx(acc["umax"], acc["late_n"]),
+        "max_abs_current_A": mx(acc["imax"], acc["late_n"]),
+        "rms_voltage_step_V": rms(acc["du2"], acc["late_n"]),
+        "saturated_fraction": jnp.where(acc["late_n"] > 0, acc["sat_n"] / jnp.maximum(acc["late_n"], 1), 0.0),
+        "max_abs_nn1_N": acc["nn1"],
+        "max_abs_nn2_V": acc["nn2"],
+    }
