@@ -54,12 +54,9 @@ def _with(overrides):
 
 def _baseline(name):
     def make(cfg):
-        from . import baselines
+        from .baselines import build_baseline
 
-        if name == "anic_hgo":
-            return cfg, build(cfg).replace(observer=baselines.hgo(cfg))
-        ctrl, obs = getattr(baselines, name)(cfg)
-        return cfg, build(cfg).replace(controller=ctrl, observer=obs, measured_current=True)
+        return cfg, build_baseline(cfg, name)
 
     return make
 

@@ -174,6 +174,7 @@ SCHEMA: dict[str, Field] = {
     "observer.gains_printed": Field([120.0, 120.0, 120.0], "1/s, 1/s^2, 1/s^3", "the paper's G (used when fixes.observer_gains = false)", _all(_len(3), _pos)),
     "observer.k_W": Field(0.2, "-", "observer learning rate k_Wo (Eq. 34, Table 1)", _nonneg),
     "observer.gamma": Field(0.05, "-", "observer e-modification gain gamma (Eq. 34)", _nonneg),
+    "observer.inputs": Field("raw", "-", "network input: raw (x1, x̂2, x̂3) as in Table 1, or scaled (angles wrapped to ±pi and divided by pi, velocities / 2 rad/s, currents / 10 A)", None, ("raw", "scaled")),
     # --- controller (Sec. 4, Steps 3-4) ---------------------------------------------------
     "controller.Lambda_free": Field([10.0, 10.0], "1/s", "Lambda in free space (Eq. 42, Step 3)", _pos2),
     "controller.Lambda_contact": Field([0.1, 10.0], "m/(N s) on x, 1/s on y", "Lambda in contact (Eq. 42, Step 3)", _pos2),

@@ -118,6 +118,7 @@ def build(cfg: dict[str, Any], *, observer_learn: bool = True, controller_learn:
         robot=robot0, motor=motor0, gains=_arr(gains), k_W=_arr(cfg["observer.k_W"]),
         gamma=_arr(cfg["observer.gamma"]), net=net(3 * n),
         motor_model=fx["observer_motor_model"], update_law=fx["observer_update_law"], learn=observer_learn,
+        scaled_inputs=cfg["observer.inputs"] == "scaled",
     )
     c = "controller"
     controller = ctrl.ControllerParams(

@@ -48,6 +48,7 @@ class ObserverParams:
     motor_model: bool = static(True)
     update_law: bool = static(True)
     learn: bool = static(True)
+    scaled_inputs: bool = static(False)
 
     # the observer-block interface the engine uses (any observer with these two works)
     def init(self, q0, n_nodes: int):
@@ -72,13 +73,27 @@ def init(p: ObserverParams, q0, n_nodes: int) -> ObserverState:
     return ObserverState(q0, z, z, jnp.zeros((n_nodes, 3 * n)))
 
 
+#: scales of the ``scaled`` network input (observer.inputs): angle, velocity, current
+INPUT_SCALES = (jnp.pi, 2.0, 10.0)  # rad, rad/s, A
+
+
+def network_input(p: ObserverParams, q, x2, x3):
+    """χ̂_o = (x1, x̂2, x̂3) (Table 1); with ``scaled_inputs`` the angles are wrapped to ±π and
+    every block is divided by :data:`INPUT_SCALES`, so that it stays inside the centres' range."""
+    if not p.scaled_inputs:
+        return jnp.concatenate([q, x2, x3])
+    wrapped = jnp.arctan2(jnp.sin(q), jnp.cos(q))
+    a, v, i = INPUT_SCALES
+    return jnp.concatenate([wrapped / a, x2 / v, x3 / i])
+
+
 def rates(p: ObserverParams, s: ObserverState, q, u, F_e):
     """Time derivatives (x̂1', x̂2', x̂3', Ŵ_o') of the observer and the NN output."""
     r, m = p.robot, p.motor
     n = q.shape[0]
     g1, g2, g3 = p.gains[0], p.gains[1], p.gains[2]
     y_err = q - s.x1
-    phi = features(p.net, jnp.concatenate([q, s.x2, s.x3]))
+    phi = features(p.net, network_input(p, q, s.x2, s.x3))
     h = output(s.W, phi)
     h1, h2, h3 = h[:n], h[n : 2 * n], h[2 * n :]
     M0 = r.mass(q)
