@@ -24,6 +24,9 @@ _PRESET_DOCS = {
     "case2": "Sec. 5.2 Case 2: circle, F_d = 50 + 20 sin(2t) N (Figs. 8-14)",
     "case3": "Sec. 5.2 Case 3: lemniscate (Eq. 87 reconstructed), larger disturbances (Figs. 15-21)",
     "case1_realistic": "Case 1 with +-48 V, a 2^16-count encoder, 0.5 N force noise and a one-sample delay (docs/realism.md)",
+    "case1_payload": "Case 1 with an unknown 2 kg payload and link masses +-50 % off (docs/results.md)",
+    "case1_stiff_wall": "Case 1 against a 20 kN/m wall (docs/results.md)",
+    "case1_soft_wall": "Case 1 against a 500 N/m wall (docs/results.md)",
 }
 
 

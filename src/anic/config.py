@@ -203,7 +203,7 @@ SCHEMA: dict[str, Field] = {
     **{f"fixes.{k}": Field(True, "-", v) for k, v in FIXES.items()},
 }
 
-PRESETS = ("case1", "case2", "case3", "case1_realistic")
+PRESETS = ("case1", "case2", "case3", "case1_realistic", "case1_payload", "case1_stiff_wall", "case1_soft_wall")
 
 
 def variant_overrides(variant: str) -> dict[str, Any]:
