@@ -1,0 +1,107 @@
+"""`anic compare`: every entry runs on the same scenario, and the qualitative findings that
+docs/results.md states hold (so the page cannot drift from the code)."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from anic.cli import main
+from anic.compare import ENTRIES, compare
+
+SHORT = {"simulation.duration": 10.0}  # one contact phase, t = 3.7 ... 6.8 s
+
+
+@pytest.fixture(scope="module")
+def case1_all():
+    return compare("case1", SHORT)
+
+
+@pytest.fixture(scope="module")
+def payload():
+    return compare("case1_payload", SHORT, only="anic,anic_no_nn,anic_true_states,anic_nn_scaled")
+
+
+def test_every_entry_runs_and_gives_finite_metrics(case1_all):
+    assert list(case1_all) == list(ENTRIES)
+    for name, r in case1_all.items():
+        m = r.metrics
+        for k, v in m.items():
+            assert v is None or isinstance(v, (bool, int)) or math.isfinite(v), (name, k, v)
+        if name not in ("as_printed", "anic_hgo"):
+            assert not m["diverged"], name
+            assert m["rms_pos_err_free_m"] is not None and m["rms_force_err_contact_N"] is not None, name
+
+
+def test_true_states_beat_the_observer(case1_all):
+    a, t = case1_all["anic"].metrics, case1_all["anic_true_states"].metrics
+    assert t["rms_pos_err_free_m"] < 0.5 * a["rms_pos_err_free_m"]
+    assert t["rms_force_err_contact_N"] < 0.2 * a["rms_force_err_contact_N"]
+
+
+def test_as_printed_fails(case1_all):
+    m = case1_all["as_printed"].metrics
+    assert m["diverged"] or m["rms_pos_err_free_m"] > 0.5
+
+
+def test_networks_with_the_papers_settings_change_nothing(case1_all):
+    a, z = case1_all["anic"].metrics, case1_all["anic_no_nn"].metrics
+    for k in ("rms_pos_err_free_m", "rms_force_err_contact_N"):
+        assert abs(a[k] - z[k]) <= 0.05 * a[k]
+
+
+@pytest.mark.parametrize("which", ["case1", "payload"])
+def test_a_learning_observer_network_helps(which, case1_all, payload):
+    """Scaled inputs and a 100x rate: the observer network earns its place (docs/results.md)."""
+    res = case1_all if which == "case1" else payload
+    a, s = res["anic"].metrics, res["anic_nn_scaled"].metrics
+    assert s["rms_pos_err_free_m"] < 0.5 * a["rms_pos_err_free_m"]
+    assert s["rms_force_err_contact_N"] < 0.5 * a["rms_force_err_contact_N"]
+    assert s["rms_vel_obs_err_rad_s"] < 0.5 * a["rms_vel_obs_err_rad_s"]
+
+
+def test_payload_needs_the_network(payload):
+    a, z = payload["anic"].metrics, payload["anic_no_nn"].metrics
+    assert a["rms_pos_err_free_m"] > 2 * payload["anic_nn_scaled"].metrics["rms_pos_err_free_m"]
+    assert abs(a["rms_pos_err_free_m"] - z["rms_pos_err_free_m"]) <= 0.05 * a["rms_pos_err_free_m"]
+
+
+def test_classical_baselines_with_a_current_sensor(case1_all):
+    """Impedance/computed torque and hybrid PI (measured current) track better than ANIC with
+    far lower voltages; ANIC's K_c1 = 500 cannot be fed by a model-free high-gain observer."""
+    a = case1_all["anic"].metrics
+    for name in ("impedance_ct", "hybrid_pi"):
+        b = case1_all[name].metrics
+        assert b["rms_pos_err_free_m"] < a["rms_pos_err_free_m"]
+        assert b["rms_force_err_contact_N"] < 2.0
+        assert b["max_abs_voltage_V"] < 0.5 * a["max_abs_voltage_V"]
+    assert case1_all["anic_hgo"].metrics["diverged"]
+
+
+def test_stiff_wall_defeats_the_papers_contact_gain():
+    """Λ_x K_e = 0.1 m/(N s) x 20 kN/m = 2000 1/s: the force loop is too fast for 1 ms, even with true states."""
+    res = compare("case1_stiff_wall", SHORT, only="anic,anic_true_states")
+    for r in res.values():
+        assert r.metrics["rms_force_err_contact_N"] > 10.0
+
+
+def test_cli_compare_writes_table_figures_and_run_dirs(tmp_path, capsys):
+    out = tmp_path / "cmp"
+    rc = main(["compare", "case1", "--only", "anic,anic_no_robust", "--set", "simulation.duration=10.0", "--no-figures", "--out", str(out)])
+    assert rc == 0
+    md = (out / "comparison.md").read_text()
+    assert "| anic |" in md and "| anic_no_robust |" in md
+    rows = (out / "comparison.csv").read_text().splitlines()
+    assert rows[0].startswith("entry,") and len(rows) == 3
+    for f in ("overlay_task_error.png", "overlay_contact_force.png", "overlay_voltage.png", "overlay_observer_error.png"):
+        assert (out / "figures" / f).stat().st_size > 1000
+    assert (out / "anic" / "metrics.json").exists() and (out / "anic_no_robust" / "config.toml").exists()
+    assert "progress" not in capsys.readouterr().out
+
+
+def test_cli_compare_unknown_entry_is_one_line_exit_2(tmp_path, capsys):
+    rc = main(["compare", "case1", "--only", "anic,impedance", "--out", str(tmp_path / "x")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and "impedance" in err[0]
+    assert not (tmp_path / "x").exists()
