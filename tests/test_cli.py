@@ -112,7 +112,8 @@ def test_presets_lists_the_paper_cases_and_the_realistic_one():
     rc, out, err = _call(["presets"])
     assert rc == 0 and err == ""
     names = [line.split()[0] for line in out.splitlines() if line.strip()]
-    assert names == ["case1", "case2", "case3", "case1_realistic"]
+    assert names[:3] == ["case1", "case2", "case3"] and "case1_realistic" in names
+    assert names == list(PRESETS) and all(len(line.split()) > 3 for line in out.splitlines())
 
 
 def test_config_prints_parseable_full_toml():

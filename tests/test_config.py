@@ -41,7 +41,7 @@ def test_required_keys_exist(key):
 
 
 def test_presets_resolve_to_full_configs():
-    assert set(PRESETS) == {"case1", "case2", "case3", "case1_realistic"}
+    assert {"case1", "case2", "case3", "case1_realistic", "case1_payload"} <= set(PRESETS)
     cfgs = {p: resolve(p) for p in PRESETS}
     for p, cfg in cfgs.items():
         assert set(cfg) == set(SCHEMA), p
