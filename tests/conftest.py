@@ -6,8 +6,14 @@ we set it again here so that every test file sees float64 whatever it imports fi
 
 from __future__ import annotations
 
-import jax
-import pytest
+import os
+
+# Single-threaded XLA kernels in the tests: results must not depend on how the CPU's
+# threads are shared with other work (one CI run saw a baseline differ; never reproduced).
+os.environ.setdefault("XLA_FLAGS", "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1")
+
+import jax  # noqa: E402
+import pytest  # noqa: E402
 
 import anic  # noqa: F401  (enables x64 on import of anic.engine)
 from anic.config import resolve
