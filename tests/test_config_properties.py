@@ -75,6 +75,9 @@ def bad_values(key):
             s.append(st.floats(max_value=-1e-300, allow_infinity=False, allow_nan=False))
             s.append(st.integers(max_value=-1))
         return st.one_of(*s)
+    if kind is list and SCHEMA[key].items == "string":  # montecarlo.perturb: a list of perturbation specs
+        return st.one_of(JUNK, st.booleans(), FINITE, st.lists(FINITE, min_size=1, max_size=3),
+                         st.lists(TEXT, min_size=1, max_size=2), st.lists(st.one_of(st.none(), FINITE), min_size=1, max_size=2))
     if kind is str:
         choices = SCHEMA[key].choices or ()
         return st.one_of(st.none(), st.integers(), st.floats(), st.booleans(), st.lists(TEXT, max_size=2),
@@ -153,6 +156,11 @@ SAFE = {
     "actuator.delay_samples": st.integers(0, 100),
     "sensors.encoder_counts": st.integers(0, 2**32),
     "sensors.seed": st.integers(0, 2**63 - 1),
+    # Monte Carlo study keys (anic.montecarlo)
+    "montecarlo.perturb": st.lists(st.sampled_from(["plant.actual.m1*=uniform(-0.3, 0.3)", "initial.q+=normal(0, 0.01)",
+                                                    "environment.K_e=normal(2000, 100, 1500, 2500)", "plant.actual.L[1]*=uniform(-0.1,0.1)"]),
+                                   max_size=3),
+    "montecarlo.seed": st.integers(0, 2**63 - 1),
 }
 
 
@@ -173,6 +181,8 @@ def valid_values(key):
         return _near(d)
     if kind is list:
         return st.tuples(*(_near(x) for x in d)).map(list)
+    if kind is str and SCHEMA[key].choices:
+        return st.sampled_from(SCHEMA[key].choices)
     raise AssertionError(f"no valid-value strategy for {key}")
 
 

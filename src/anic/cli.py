@@ -3,6 +3,8 @@
     anic run PRESET|FILE.toml [--out DIR] [--variant corrected|as_printed] [--set KEY=VALUE]... [--no-figures]
     anic config PRESET|FILE.toml [--variant ...] [--set KEY=VALUE]...
     anic compare PRESET|FILE.toml [--out DIR] [--only NAME,...] [--set KEY=VALUE]... [--no-figures]
+    anic montecarlo PRESET|FILE.toml --runs N [--seed S] [--out DIR] [--perturb SPEC]... [--chunk K] [--batch W]
+                    [--devices D] [--scheduler ADDRESS] [--set KEY=VALUE]... [--no-figures]
     anic presets
 
 Exit status: 0 success, 2 bad input (one line naming the key), 3 the run diverged.
@@ -100,6 +102,25 @@ def cmd_compare(a) -> int:
     return 0
 
 
+def cmd_montecarlo(a) -> int:
+    from .montecarlo import run_study, summary_markdown
+
+    overrides = _overrides(a.set)
+    if a.seed is not None:
+        overrides["montecarlo.seed"] = a.seed
+    resolve(a.scenario, overrides, a.variant)  # validate before anything is written
+    if a.devices > 1 and "xla_force_host_platform_device_count" not in os.environ.get("XLA_FLAGS", ""):
+        # CPU devices for the batch split; read when JAX creates its CPU client (nothing has run yet)
+        os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + f" --xla_force_host_platform_device_count={a.devices}").strip()
+    enable_compilation_cache()
+    out = Path(a.out) if a.out else Path("out") / f"montecarlo_{Path(a.scenario).stem}"
+    summary = run_study(a.scenario, overrides, runs=a.runs, out=out, perturb=a.perturb, chunk=a.chunk, batch=a.batch,
+                        variant=a.variant, scheduler=a.scheduler, figures=not a.no_figures, devices=a.devices, log=_log)
+    sys.stdout.write(summary_markdown(summary))
+    _log(f"wrote {out}/ (runs.parquet, runs.csv, summary.json, summary.md, config.toml{', figures/' if not a.no_figures else ''}, chunks/)")
+    return 0
+
+
 def cmd_config(a) -> int:
     cfg = resolve(a.scenario, _overrides(a.set), a.variant)
     sys.stdout.write(to_toml(cfg, version=__version__))
@@ -136,6 +157,23 @@ def parser() -> argparse.ArgumentParser:
     cp.add_argument("--out", help="output directory (default: out/compare_<scenario>)")
     cp.add_argument("--no-figures", action="store_true", help="skip the per-entry figure sets (overlays are still drawn)")
     cp.set_defaults(func=cmd_compare)
+    mc = sub.add_parser("montecarlo", help="Monte Carlo robustness study: N perturbed runs, batched and resumable (docs/montecarlo.md)")
+    scenario_args(mc)
+    mc.add_argument("--runs", type=int, required=True, metavar="N", help="number of runs")
+    mc.add_argument("--seed", type=int, default=None, metavar="S", help="seed of the study (default: montecarlo.seed, 0)")
+    mc.add_argument("--out", help="study directory (default: out/montecarlo_<scenario>); rerun with the same one to resume")
+    mc.add_argument("--perturb", action="append", default=[], metavar="SPEC",
+                    help="KEY*=DIST (relative), KEY+=DIST (offset) or KEY=DIST (set); DIST uniform(lo, hi), normal(mean, std) "
+                         "or normal(mean, std, lo, hi); added to montecarlo.perturb (repeatable)")
+    mc.add_argument("--chunk", type=int, default=64, metavar="K", help="runs per saved chunk / Dask task (default 64)")
+    mc.add_argument("--batch", type=int, default=64, metavar="W",
+                    help="lanes per compiled batch (default 64, at most --runs); results depend on it, not on --chunk")
+    mc.add_argument("--devices", type=int, default=1, metavar="D",
+                    help="split each call over D local devices (CPU: D host devices), D groups of W lanes at once; "
+                         "use --chunk >= D*W; part of the study definition, like --batch (default 1)")
+    mc.add_argument("--scheduler", metavar="ADDRESS", help="run the chunks on this Dask distributed scheduler (tcp://host:port)")
+    mc.add_argument("--no-figures", action="store_true", help="skip figures/")
+    mc.set_defaults(func=cmd_montecarlo)
     c = sub.add_parser("config", help="print the fully resolved scenario as TOML (every key, units in comments)")
     scenario_args(c)
     c.set_defaults(func=cmd_config)

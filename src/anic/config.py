@@ -57,6 +57,8 @@ class Field:
     doc: str
     check: Callable[[Any], str | None] | None = None
     choices: tuple[str, ...] | None = None
+    #: element type of a list-valued key: ``"number"`` (the default) or ``"string"``
+    items: str = "number"
 
 
 def _pos(v):
@@ -201,7 +203,26 @@ SCHEMA: dict[str, Field] = {
     "sensors.seed": Field(0, "-", "seed of the sensor noise (same seed, same noise)", lambda v: None if v >= 0 else "must be >= 0"),
     # --- corrections ------------------------------------------------------------------
     **{f"fixes.{k}": Field(True, "-", v) for k, v in FIXES.items()},
+    # --- Monte Carlo studies (``anic montecarlo``, docs/montecarlo.md; ignored by ``anic run``) ---
+    "montecarlo.perturb": Field([], "-", "perturbations KEY*=DIST, KEY+=DIST or KEY=DIST, DIST uniform(lo, hi) or normal(mean, std[, lo, hi]); --perturb adds to them",
+                                lambda v: _check_perturb(v), items="string"),
+    "montecarlo.seed": Field(0, "-", "seed of the study: the j-th perturbation of run i draws from numpy SeedSequence(seed, spawn_key=(i, j))",
+                             lambda v: None if v >= 0 else "must be >= 0"),
+    "montecarlo.success_pos_m": Field(0.02, "m", "success needs rms_pos_err_free_m <= this (and no divergence)", _pos),
+    "montecarlo.success_force_N": Field(2.5, "N", "success needs rms_force_err_contact_N <= this (and no divergence)", _pos),
+    "montecarlo.vary_sensor_seed": Field(False, "-", "give run i its own sensors.seed (drawn from SeedSequence(seed, spawn_key=(i,))) instead of the scenario's"),
 }
+
+
+def _check_perturb(specs: list[str]) -> str | None:
+    from .montecarlo import parse_spec  # lazily: montecarlo imports this module
+
+    for text in specs:
+        try:
+            parse_spec(text)
+        except ConfigError as e:
+            return f"bad perturbation {_one_line(repr(text))}: {e.problem}"
+    return None
 
 PRESETS = ("case1", "case2", "case3", "case1_realistic", "case1_payload", "case1_stiff_wall", "case1_soft_wall")
 
@@ -267,6 +288,10 @@ def _coerce(key: str, value: Any) -> Any:
         if field.choices and value not in field.choices:
             raise ConfigError(key, f"must be one of {', '.join(field.choices)}; got {value!r}")
         out = value
+    elif isinstance(d, list) and field.items == "string":
+        if not isinstance(value, list) or not all(isinstance(x, str) for x in value):
+            raise ConfigError(key, f"expected a list of strings like [\"plant.actual.m1*=uniform(-0.3, 0.3)\"], got {value!r}")
+        out = list(value)
     elif isinstance(d, list):
         if not isinstance(value, list):
             raise ConfigError(key, f"expected a list like {d!r}, got {value!r}")
