@@ -31,6 +31,7 @@ __all__ = [
     "parse_override",
     "to_toml",
     "variant_overrides",
+    "variant_name",
 ]
 
 
@@ -225,6 +226,12 @@ def _check_perturb(specs: list[str]) -> str | None:
     return None
 
 PRESETS = ("case1", "case2", "case3", "case1_realistic", "case1_payload", "case1_stiff_wall", "case1_soft_wall")
+
+
+def variant_name(cfg: dict[str, Any]) -> str:
+    """``corrected`` (every ``fixes.*`` true), ``as_printed`` (all false) or ``custom``."""
+    on = [bool(cfg[f"fixes.{k}"]) for k in FIXES]
+    return "corrected" if all(on) else "as_printed" if not any(on) else "custom"
 
 
 def variant_overrides(variant: str) -> dict[str, Any]:

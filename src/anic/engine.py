@@ -21,7 +21,6 @@ sets ``diverged`` and records the time; recorded signals after it are NaN. :func
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import jax

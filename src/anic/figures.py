@@ -35,6 +35,8 @@ import numpy as np  # noqa: E402
 from matplotlib.collections import PolyCollection  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
+from .config import variant_name  # noqa: E402
+
 __all__ = ["make_figures", "FIGURE_NAMES", "variant_name", "divergence_time", "decimate"]
 
 #: File-name stems of the seven figures, in the paper's order.
@@ -56,16 +58,6 @@ _CONTACT_COLOR = "0.85"
 
 
 # --------------------------------------------------------------------------- helpers
-
-
-def variant_name(cfg: dict[str, Any]) -> str:
-    """``"corrected"`` if every ``fixes.*`` flag is True, ``"as_printed"`` if all False, else ``"custom"``."""
-    flags = [bool(v) for k, v in cfg.items() if k.startswith("fixes.")]
-    if flags and all(flags):
-        return "corrected"
-    if flags and not any(flags):
-        return "as_printed"
-    return "custom"
 
 
 def divergence_time(sig: dict[str, np.ndarray]) -> float | None:

@@ -18,7 +18,7 @@ import jax
 import numpy as np
 
 from . import __version__
-from .config import FIXES, resolve, to_toml
+from .config import resolve, to_toml, variant_name
 from .engine import SIGNALS, Model, _run_jit, build
 from .metrics import METRICS, compute
 
@@ -38,12 +38,6 @@ class RunResult:
     @property
     def variant(self) -> str:
         return variant_name(self.config)
-
-
-def variant_name(cfg: dict[str, Any]) -> str:
-    """``corrected`` (all fixes on), ``as_printed`` (all off) or ``custom``."""
-    on = [bool(cfg[f"fixes.{k}"]) for k in FIXES]
-    return "corrected" if all(on) else "as_printed" if not any(on) else "custom"
 
 
 def _compiled(m: Model):
