@@ -24,7 +24,6 @@ closed after it is saved.
 from __future__ import annotations
 
 import pathlib
-from typing import Any
 
 import matplotlib
 
