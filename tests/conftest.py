@@ -45,3 +45,19 @@ def cached_run(source="case1", overrides=None, variant=None):
     if key not in _RUNS:
         _RUNS[key] = anic.run(source, overrides, variant)
     return _RUNS[key]
+
+
+def call_cli(argv):
+    """Run ``anic.cli.main(argv)`` in-process; returns (exit status, stdout, stderr)."""
+    import contextlib
+    import io
+
+    from anic.cli import main
+
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            rc = main(argv)
+        except SystemExit as e:  # argparse errors
+            rc = e.code
+    return rc, out.getvalue(), err.getvalue()

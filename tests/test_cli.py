@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import contextlib
-import io
 import json
 import os
 import subprocess
@@ -16,11 +14,10 @@ import pytest
 
 import anic
 from anic import metrics as metrics_mod
-from anic.cli import main
 from anic.config import FIXES, PRESETS, SCHEMA, resolve
 from anic.engine import SIGNALS
 
-from conftest import SHORT_DURATION
+from conftest import SHORT_DURATION, call_cli
 
 METRIC_KEYS = [
     "rms_pos_err_free_m", "rms_force_err_contact_N", "max_abs_force_err_contact_N", "rms_y_err_contact_m",
@@ -29,15 +26,7 @@ METRIC_KEYS = [
 ]
 
 
-def _call(argv):
-    """Run ``main(argv)`` in-process; returns (exit status, stdout, stderr)."""
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        try:
-            rc = main(argv)
-        except SystemExit as e:  # argparse errors
-            rc = e.code
-    return rc, out.getvalue(), err.getvalue()
+_call = call_cli
 
 
 @pytest.fixture(autouse=True)

@@ -7,9 +7,7 @@ structure differs)."""
 
 from __future__ import annotations
 
-import contextlib
 import csv
-import io
 import json
 import math
 import os
@@ -24,9 +22,9 @@ import numpy as np
 import pytest
 
 from anic import montecarlo as mc
-from anic.cli import main
 from anic.config import ConfigError, resolve
 from anic.metrics import ONLINE_KEYS
+from conftest import call_cli
 
 #: 3 s of Case 1 with the wall at x = 0.6 m: a free-space window (t >= 2 s) and a settled contact.
 SCENARIO = {"simulation.duration": 3.0, "environment.x_e": 0.6}
@@ -45,15 +43,7 @@ def _study(out, runs=6, chunk=2, perturb=PERTURB, overrides=None, **kw):
 def _csv(out) -> str:
     return (Path(out) / "runs.csv").read_text()
 
-
-def _call(argv):
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        try:
-            rc = main(argv)
-        except SystemExit as e:
-            rc = e.code
-    return rc, out.getvalue(), err.getvalue()
+_call = call_cli
 
 
 @pytest.fixture(scope="module")

@@ -4,17 +4,15 @@ scenario never reaches the simulation or the run directory."""
 
 from __future__ import annotations
 
-import contextlib
-import io
 import math
 import time
 
 import pytest
 
 from anic import rundir
-from anic.cli import main
 from anic.config import PRESETS, ConfigError, parse_override, resolve
 from anic.validate import MARGIN, SINGULAR_SIN
+from conftest import call_cli
 
 
 def _set(*items, source="case1"):
@@ -124,15 +122,7 @@ def test_path_beyond_the_wall_needs_to_be_reachable_only_at_the_wall():
 
 # --------------------------------------------------------------------------- nothing written half-way
 
-
-def _call(argv):
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        try:
-            rc = main(argv)
-        except SystemExit as e:
-            rc = e.code
-    return rc, out.getvalue(), err.getvalue()
+_call = call_cli
 
 
 CLI_BAD = {

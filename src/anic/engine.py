@@ -225,7 +225,7 @@ def control_step(m: Model, k, ps, os_, cs, aux, refs=None):
         u, queue = u_cmd, aux["u_queue"]
     os2, nn_o = m.observer.step(os_, q_m, u, F_m, m.dt)
     ps2 = plant_mod.rk4_step(m.plant, t, ps, u, m.dt, m.substeps)
-    rec = dict(q=ps.q, dq=ps.dq, i=ps.i, q_hat=os_.x1, dq_hat=os_.x2, i_hat=os_.x3, X_r=X_r, dX_r=dX_r,
+    rec = dict(q=ps.q, dq=ps.dq, i=ps.i, q_hat=os_.x1, dq_hat=os_.x2, i_hat=os_.x3, X=X, X_r=X_r, dX_r=dX_r,
                F_e=F_e, F_meas=F_m, F_d=F_d, u=u, nn_o=nn_o,
                **{k_: out[k_] for k_ in ("F_ref", "contact", "z1", "z2", "alpha", "nn1", "nn2", "phi_alpha")})
     return ps2, os2, cs2, dict(F_filt=F_filt, u_queue=queue), u, rec
@@ -331,8 +331,6 @@ def _run_metrics(m: Model):
     def body(carry, refs):
         (k, x, div, t_div), acc = carry
         x2, keep, t_div, rec, valid = _advance(m, unravel, k, x, div, t_div, refs)
-        ps, _, _, _ = unravel(x)
-        rec["X"] = m.plant.robot.fk(ps.q)
         acc = met.online_update(acc, rec, k * m.dt, valid, m.actuator.voltage_limit if m.actuator.limit_voltage else 0.0)
         return ((k + 1, x2, keep, t_div), acc), None
 
