@@ -27,9 +27,8 @@ import sys
 import tempfile
 import time
 
-PERTURB = ["plant.actual.m1*=uniform(-0.2, 0.2)", "plant.actual.m2*=uniform(-0.2, 0.2)",
-           "plant.actual.K_T*=uniform(-0.1, 0.1)", "environment.K_e*=uniform(-0.3, 0.3)",
-           "initial.q+=normal(0, 0.01, -0.03, 0.03)"]
+#: the study of ``anic montecarlo case1 --runs 1000``: Case 1's declared perturbation set
+PERTURB: list[str] = []
 FULL_RUNS, FULL_DURATION = 1000, 50.0
 
 
@@ -56,8 +55,9 @@ def _one(batch: int, devices: int, runs: int, duration: float) -> dict:
     from anic.config import resolve
 
     base = resolve("case1", overrides)
-    study = {"base": base, "perturb": PERTURB, "seed": 2, "runs": 64, "chunk": 64, "batch": 64, "vary_sensor_seed": False}
-    specs = [mc.parse_spec(p) for p in PERTURB]
+    declared = list(base["montecarlo.perturb"]) + PERTURB
+    study = {"base": base, "perturb": declared, "seed": 2, "runs": 64, "chunk": 64, "batch": 64, "vary_sensor_seed": False}
+    specs = [mc.parse_spec(p) for p in declared]
     t0 = time.perf_counter()
     for i in range(64):
         mc._prepare(study, specs, i)
@@ -71,6 +71,12 @@ def _one(batch: int, devices: int, runs: int, duration: float) -> dict:
             "us_per_run_step": us, "prepare_ms_per_run": 1e3 * prep, "us_per_run_step_loop": us_loop,
             "full_estimate_s": FULL_RUNS * prep + us_loop * 1e-6 * full_steps,
             "peak_rss_MiB": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
+
+
+def resolve_case1() -> dict:
+    from anic.config import resolve
+
+    return resolve("case1")
 
 
 def main(argv=None) -> None:
@@ -87,7 +93,7 @@ def main(argv=None) -> None:
         print(json.dumps(_one(args.batch[0], args.devices[0], runs, duration)))
         return
     print(f"Machine: {platform.machine()}, {os.cpu_count()} CPU cores, Python {platform.python_version()}. "
-          f"Study: Case 1, {len(PERTURB)} perturbations, {runs} runs x {duration:g} s "
+          f"Study: Case 1 and its {len(resolve_case1()['montecarlo.perturb'])} declared perturbations, {runs} runs x {duration:g} s "
           f"({'measured in full' if args.full else f'extrapolated to {FULL_RUNS} x {FULL_DURATION:g} s'}).\n")
     print("| W | D | warm-up (compile + 1 call) | wall | runs/s | run-steps/s | µs per run-step (all in / loop) | "
           "build per run | 1000 x 50 s | peak RSS |")

@@ -26,8 +26,9 @@ from anic.config import ConfigError, resolve
 from anic.metrics import ONLINE_KEYS
 from conftest import call_cli
 
-#: 3 s of Case 1 with the wall at x = 0.6 m: a free-space window (t >= 2 s) and a settled contact.
-SCENARIO = {"simulation.duration": 3.0, "environment.x_e": 0.6}
+#: 3 s of Case 1 with the wall at x = 0.6 m: a free-space window (t >= 2 s) and a settled contact;
+#: without case1's declared perturbation set, so that each test states the perturbations it uses.
+SCENARIO = {"simulation.duration": 3.0, "environment.x_e": 0.6, "montecarlo.perturb": []}
 SETS = [f"--set={k}={v}" for k, v in SCENARIO.items()]
 PERTURB = ["plant.actual.m1*=uniform(-0.3, 0.3)", "initial.q+=normal(0, 0.02, -0.05, 0.05)", "environment.K_e*=uniform(-0.3, 0.3)"]
 W = 2
@@ -215,13 +216,14 @@ def test_invalid_samples_are_recorded_not_resampled(reference, tmp_path):
 def test_perturbed_noise_key_forces_the_flag_on_without_changing_results(reference, tmp_path):
     ref, _ = reference
     # base std 0: a relative error keeps it 0, but the noise flag is forced on for every run;
-    # noise of std 0 adds exactly 0, so every metric equals the reference's
+    # noise of std 0 adds exactly 0, so every metric equals the reference's (to rounding: the program
+    # with the noise path is compiled, so fused and contracted, differently; contact amplifies that)
     _study(tmp_path / "n", perturb=[*PERTURB, "sensors.force_noise_std*=uniform(-0.5, 0.5)"])
     a, b = mc.read_rows(ref), mc.read_rows(tmp_path / "n")
     for ra, rb in zip(a, b):
         assert rb["sensors.force_noise_std"] == 0.0
         for k in ONLINE_KEYS:
-            assert ra[k] == rb[k] or (math.isnan(ra[k]) and math.isnan(rb[k])), k
+            assert ra[k] == pytest.approx(rb[k], rel=1e-4, abs=1e-12, nan_ok=True), k
     base = resolve("case1", SCENARIO)
     study = {"base": base, "perturb": ["sensors.force_noise_std=uniform(0, 0.5)"], "seed": 0, "runs": 1, "chunk": 1,
              "batch": 1, "vary_sensor_seed": False}
@@ -235,7 +237,7 @@ def test_file_perturbations_are_extended_by_the_cli_and_a_study_needs_one(tmp_pa
     assert resolve(f)["montecarlo.perturb"] == ["plant.actual.m1*=uniform(-0.3, 0.3)"] and resolve(f)["montecarlo.seed"] == 5
     rc, _, err = _call(["montecarlo", str(tmp_path / "none.toml"), "--runs", "2"])
     assert rc == 2 and err.count("\n") == 1
-    rc, _, err = _call(["montecarlo", "case1", "--runs", "2", "--out", str(tmp_path / "o")])
+    rc, _, err = _call(["montecarlo", "case1", "--runs", "2", "--out", str(tmp_path / "o"), "--set", "montecarlo.perturb=[]"])
     assert rc == 2 and "at least one perturbation" in err and err.count("\n") == 1
     rc, _, err = _call(["montecarlo", "case1", "--runs", "2", "--out", str(tmp_path / "o"), "--perturb", "plant.actual.m1*=gauss(0,1)"])
     assert rc == 2 and "`plant.actual.m1*=gauss(0,1)`" in err and err.count("\n") == 1
@@ -246,11 +248,28 @@ def test_file_perturbations_are_extended_by_the_cli_and_a_study_needs_one(tmp_pa
     assert not (tmp_path / "o").exists()
     # the file's perturbation comes first, the CLI's is added
     rc, out, err = _call(["montecarlo", str(f), "--runs", "2", "--batch", "2", "--chunk", "2", "--out", str(tmp_path / "s"),
-                          "--no-figures", *SETS, "--perturb", "environment.K_e*=uniform(-0.1, 0.1)"])
+                          "--no-figures", *SETS[:2], "--perturb", "environment.K_e*=uniform(-0.1, 0.1)"])
     assert rc == 0, err
     man = json.loads((tmp_path / "s" / "manifest.json").read_text())["definition"]
     assert man["perturb"] == ["plant.actual.m1*=uniform(-0.3, 0.3)", "environment.K_e*=uniform(-0.1, 0.1)"] and man["seed"] == 5
     assert "ETA" in err and "Success rate" in out
+
+
+def test_the_paper_cases_declare_a_default_perturbation_set(tmp_path):
+    """`anic montecarlo case1 --runs N` needs no --perturb: case1 (and case2, case3, built on it) declare
+    a set; each declared parameter becomes a column of runs.csv, sampled within its stated range."""
+    declared = resolve("case1")["montecarlo.perturb"]
+    assert len(declared) >= 5 and all(resolve(c)["montecarlo.perturb"] == declared for c in ("case2", "case3"))
+    assert resolve("case1")["force.amplitude"] == 0.0 and resolve("case2")["force.amplitude"] == 20.0  # still Case 1 and 2
+    rc, out, err = _call(["montecarlo", "case1", "--runs", "2", "--batch", "2", "--chunk", "2", "--out", str(tmp_path / "d"),
+                          "--no-figures", "--set", "simulation.duration=0.5"])
+    assert rc == 0, err
+    man = json.loads((tmp_path / "d" / "manifest.json").read_text())["definition"]
+    assert man["perturb"] == declared and "Success rate" in out
+    header = _csv(tmp_path / "d").splitlines()[0].split(",")
+    assert "plant.actual.m1" in header and "environment.K_e" in header
+    m1 = [float(r["plant.actual.m1"]) for r in mc.read_rows(tmp_path / "d")]
+    assert all(1.2 * 0.7 <= v <= 1.2 * 1.3 for v in m1) and m1[0] != m1[1]
 
 
 def test_resume_skips_finished_chunks_and_refuses_another_study(reference, tmp_path):

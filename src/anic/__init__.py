@@ -6,6 +6,7 @@ The public API (everything the ``anic`` command does is available from here):
 - numerics: :func:`build`, :func:`simulate`, :func:`simulate_batch`, :func:`stack`, :data:`SIGNALS`
 - runs: :func:`run`, :func:`write_run`, :func:`read_run`, :class:`RunResult`, :func:`compute_metrics`
 - robots: :class:`Planar2`, :func:`check_robot`
+- a 1 kHz loop on a real arm: :class:`RealtimeController` (``reset``, ``step(q, F_e) -> u``)
 """
 
 __version__ = "0.1.0"
@@ -14,6 +15,7 @@ from .config import FIXES as FIXES, PRESETS as PRESETS, SCHEMA as SCHEMA
 from .config import ConfigError as ConfigError, load_scenario as load_scenario, resolve as resolve, to_toml as to_toml
 from .engine import SIGNALS as SIGNALS, Model as Model, build as build, simulate as simulate
 from .engine import simulate_batch as simulate_batch, stack as stack
+from .realtime import RealtimeController as RealtimeController
 from .metrics import METRICS as METRICS, compute as compute_metrics
 from .robots import Planar2 as Planar2, check_robot as check_robot
 from .rundir import RunResult as RunResult, run as run, read as read_run, write as write_run

@@ -29,7 +29,6 @@ _PRESET_DOCS = {
     "case1_payload": "Case 1 with an unknown 2 kg payload and link masses +-50 % off (docs/results.md)",
     "case1_stiff_wall": "Case 1 against a 20 kN/m wall (docs/results.md)",
     "case1_soft_wall": "Case 1 against a 500 N/m wall (docs/results.md)",
-    "case1_mc": "Case 1 with a default Monte Carlo perturbation set (anic montecarlo case1_mc --runs N)",
 }
 
 

@@ -225,7 +225,7 @@ def _check_perturb(specs: list[str]) -> str | None:
             return f"bad perturbation {_one_line(repr(text))}: {e.problem}"
     return None
 
-PRESETS = ("case1", "case2", "case3", "case1_realistic", "case1_payload", "case1_stiff_wall", "case1_soft_wall", "case1_mc")
+PRESETS = ("case1", "case2", "case3", "case1_realistic", "case1_payload", "case1_stiff_wall", "case1_soft_wall")
 
 
 def variant_name(cfg: dict[str, Any]) -> str:

@@ -205,6 +205,17 @@ def references(m: Model, t):
     return X_r, dX_r, ref_mod.desired_force(m.reference, t, X_r.shape[0])
 
 
+def update(m: Model, k, os_, cs, q_m, F_m, refs=None, x2=None, x3=None):
+    """The software side of sample k (steps 2-3 and the command of step 4): from the measured
+    q [rad] and F_e [N], the controller's voltage u [V] (after the drive's limit) and its outputs.
+    ``x2``, ``x3`` replace the observer's x̂2, x̂3 (true-state ablations, a current sensor)."""
+    X_r, dX_r, F_d = references(m, k * m.dt) if refs is None else refs
+    x2 = os_.x2 if x2 is None else x2
+    x3 = os_.x3 if x3 is None else x3
+    cs2, u_cmd, out = m.controller.step(cs, X_r, dX_r, F_d, q_m, x2, x3, F_m, m.dt)
+    return cs2, sens.saturate(m.actuator, u_cmd), dict(out, X_r=X_r, dX_r=dX_r, F_d=F_d)
+
+
 def control_step(m: Model, k, ps, os_, cs, aux, refs=None):
     """One sample of the closed loop (steps 1-5 above). Returns new states, u and the record.
 
@@ -213,11 +224,9 @@ def control_step(m: Model, k, ps, os_, cs, aux, refs=None):
     X = m.plant.robot.fk(ps.q)
     F_e = wall_force(m.plant.wall, X)
     q_m, F_m, F_filt = sens.measure(m.sensors, aux["F_filt"], k, ps.q, F_e, m.dt)
-    X_r, dX_r, F_d = references(m, t) if refs is None else refs
-    x2 = ps.dq if m.true_states else os_.x2
-    x3 = ps.i if (m.true_states or m.measured_current) else os_.x3
-    cs2, u_cmd, out = m.controller.step(cs, X_r, dX_r, F_d, q_m, x2, x3, F_m, m.dt)
-    u_cmd = sens.saturate(m.actuator, u_cmd)
+    cs2, u_cmd, out = update(m, k, os_, cs, q_m, F_m, refs,
+                             x2=ps.dq if m.true_states else None,
+                             x3=ps.i if (m.true_states or m.measured_current) else None)
     if m.actuator.delay_samples:
         queue = jnp.concatenate([aux["u_queue"], u_cmd[None]])
         u, queue = queue[0], queue[1:]
@@ -225,16 +234,21 @@ def control_step(m: Model, k, ps, os_, cs, aux, refs=None):
         u, queue = u_cmd, aux["u_queue"]
     os2, nn_o = m.observer.step(os_, q_m, u, F_m, m.dt)
     ps2 = plant_mod.rk4_step(m.plant, t, ps, u, m.dt, m.substeps)
-    rec = dict(q=ps.q, dq=ps.dq, i=ps.i, q_hat=os_.x1, dq_hat=os_.x2, i_hat=os_.x3, X=X, X_r=X_r, dX_r=dX_r,
-               F_e=F_e, F_meas=F_m, F_d=F_d, u=u, nn_o=nn_o,
-               **{k_: out[k_] for k_ in ("F_ref", "contact", "z1", "z2", "alpha", "nn1", "nn2", "phi_alpha")})
+    rec = dict(q=ps.q, dq=ps.dq, i=ps.i, q_hat=os_.x1, dq_hat=os_.x2, i_hat=os_.x3, X=X, F_e=F_e, F_meas=F_m, u=u, nn_o=nn_o,
+               **{k_: out[k_] for k_ in ("X_r", "dX_r", "F_d", "F_ref", "contact", "z1", "z2", "alpha", "nn1", "nn2", "phi_alpha")})
     return ps2, os2, cs2, dict(F_filt=F_filt, u_queue=queue), u, rec
 
 
-def _healthy(x, ps, os_, u, bound):
-    """True while the packed state ``x`` is finite and the physical states and u are within ``bound``."""
+def _healthy(state, u, bound, flat=None):
+    """True while the state is finite and the physical states and u are within ``bound``
+    (``flat``: the same state packed into one vector, if the caller has it)."""
+    ps, os_ = state[0], state[1]
     small = jnp.concatenate([ps.q, ps.dq, ps.i, os_.x1, os_.x2, os_.x3, u])
-    return jnp.all(jnp.abs(small) <= bound) & jnp.all(jnp.isfinite(x))
+    if flat is not None:
+        finite = jnp.all(jnp.isfinite(flat))
+    else:
+        finite = jnp.all(jnp.stack([jnp.all(jnp.isfinite(leaf)) for leaf in jax.tree_util.tree_leaves(state)]))
+    return jnp.all(jnp.abs(small) <= bound) & finite
 
 
 def derived_signals(m: Model, raw: dict, t):
@@ -250,41 +264,51 @@ def derived_signals(m: Model, raw: dict, t):
     return {k: sig[k] for k in SIGNALS}
 
 
-def _advance(m: Model, unravel, k, x, div, t_div, refs):
-    """One sample on the packed state, with the divergence hold. Returns the new packed state,
-    the divergence flag and time, the record of sample k and whether that sample is valid."""
-    ps, os_, cs, aux = unravel(x)
-    ps2, os2, cs2, aux2, u, rec = control_step(m, k, ps, os_, cs, aux, refs)
-    x2 = ravel_pytree((ps2, os2, cs2, aux2))[0]
-    bad = (~div) & (~_healthy(x2, ps2, os2, u, m.max_state))
+def _advance(m: Model, k, carried, div, t_div, refs, unravel=None):
+    """One sample with the divergence hold. Returns the new carried state, the divergence flag
+    and time, the record of sample k and whether that sample is valid.
+
+    From the first bad sample on the states are held. How the state is carried is a layout
+    choice (the values are the same): with ``unravel``, packed into one vector, so that the hold
+    is one select (fewest kernels: best for one run); without, as the (plant, observer,
+    controller, aux) pytree with one select per leaf, fused with its producer (best under
+    ``vmap``, where packing copies become the larger cost; docs/performance.md)."""
+    state = unravel(carried) if unravel is not None else carried
+    ps2, os2, cs2, aux2, u, rec = control_step(m, k, *state, refs)
+    new = (ps2, os2, cs2, aux2)
+    if unravel is not None:
+        new = ravel_pytree(new)[0]
+        bad = (~div) & (~_healthy((ps2, os2), u, m.max_state, flat=new))
+    else:
+        bad = (~div) & (~_healthy(new, u, m.max_state))
     keep = div | bad
-    # from the first bad sample on the states are held (one select on the packed state)
-    x2 = jnp.where(keep, x, x2)
+    new = jax.tree_util.tree_map(lambda old, x: jnp.where(keep, old, x), carried, new)
     t_div = jnp.where(bad, k * m.dt, t_div)
-    return x2, keep, t_div, rec, ~keep
+    return new, keep, t_div, rec, ~keep
 
 
 def _start(m: Model, n_samples: int, block: int):
-    """Initial packed state, its unravel function and the references of every sample."""
-    x0, unravel = ravel_pytree(init_state(m))
-    carry0 = (jnp.zeros((), jnp.int64), x0, jnp.array(False), jnp.array(jnp.nan))
+    """Initial loop carry and the references of every sample."""
+    carry0 = (jnp.zeros((), jnp.int64), init_state(m), jnp.array(False), jnp.array(jnp.nan))
     # the references depend on time only: evaluate them for every sample before the loop
     k_all = jnp.arange(n_samples, dtype=jnp.int64)
     refs = jax.vmap(lambda k: references(m, k * m.dt))(k_all)
     refs = jax.tree_util.tree_map(lambda a: a.reshape((n_samples // block, block) + a.shape[1:]), refs)
-    return carry0, unravel, refs
+    return carry0, refs
 
 
 def _run(m: Model):
     B = m.weights_every
     n_blocks = -(-m.n_steps // B)
     sizes = None
-    carry0, unravel, refs = _start(m, n_blocks * B, B)
+    carry0, refs = _start(m, n_blocks * B, B)
+    x0, unravel = ravel_pytree(carry0[1])
+    carry0 = (carry0[0], x0) + carry0[2:]
 
     def inner(carry, refs):
         nonlocal sizes
         k, x, div, t_div = carry
-        x2, keep, t_div, rec, _ = _advance(m, unravel, k, x, div, t_div, refs)
+        x2, keep, t_div, rec, _ = _advance(m, k, x, div, t_div, refs, unravel)
         sizes = [(name, rec[name].shape) for name in _RAW]
         flat = jnp.concatenate([jnp.ravel(rec[name]) for name in _RAW])
         return (k + 1, x2, keep, t_div), flat
@@ -324,13 +348,13 @@ def _run_metrics(m: Model):
     of a batch does not grow with the duration. Returns a dict of scalar metrics."""
     from . import metrics as met
 
-    carry0, unravel, refs = _start(m, m.n_steps, 1)
+    carry0, refs = _start(m, m.n_steps, 1)
     refs = jax.tree_util.tree_map(lambda a: a[:, 0], refs)
     n = m.q0.shape[0]
 
     def body(carry, refs):
         (k, x, div, t_div), acc = carry
-        x2, keep, t_div, rec, valid = _advance(m, unravel, k, x, div, t_div, refs)
+        x2, keep, t_div, rec, valid = _advance(m, k, x, div, t_div, refs)
         acc = met.online_update(acc, rec, k * m.dt, valid, m.actuator.voltage_limit if m.actuator.limit_voltage else 0.0)
         return ((k + 1, x2, keep, t_div), acc), None
 

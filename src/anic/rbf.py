@@ -24,7 +24,9 @@ def diagonal_centers(n_nodes: int, n_inputs: int, lo: float, hi: float):
 
 def features(net: RBF, x):
     """φ(x) ∈ R^{N_s}, Eq. (2)."""
-    d2 = jnp.sum((x[None, :] - net.centers) ** 2, axis=1)
+    # written as a sum of per-input columns, not a reduction over a (N_s, N_n) array: on CPU
+    # the columns fuse with the exponential into one elementwise kernel (docs/performance.md)
+    d2 = sum((x[i] - net.centers[:, i]) ** 2 for i in range(x.shape[0]))
     return jnp.exp(-d2 / net.width**2)
 
 

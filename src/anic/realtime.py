@@ -1,0 +1,94 @@
+"""The observer and controller as a real-time loop calls them: one sample per call.
+
+A 1 kHz loop on a real arm reads the joint encoders and the force sensor, asks for the
+armature voltages, applies them and waits for the next tick. :class:`RealtimeController`
+is that interface (``reset``, ``step``), in the spirit of Gymnasium's small stable API::
+
+    ctrl = anic.RealtimeController("case1")          # any preset, TOML file or resolved config
+    ctrl.reset()
+    for k in range(n):
+        u = ctrl.step(q_measured, F_measured)          # numpy in [rad], [N]; numpy out [V]
+
+Each call runs :func:`anic.engine.update` (reference, ANIC Eqs. 41-71, drive limit) and the
+NAO step (Eqs. 27-34) with that u, i.e. the same functions as the simulation loop, compiled
+once; the observer is fed the voltage after the drive's limit. The scenario's plant, sensor
+and delay models are not used (the real arm and sensors take their place); sample k is at
+t = k dt from :meth:`reset`. ``benchmarks/bench_realtime.py`` measures the latency of
+``step`` (docs/performance.md).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax.flatten_util import ravel_pytree
+
+from .config import ConfigError, resolve
+from .engine import Model, build, init_state, update
+
+
+class RealtimeController:
+    """NAO + ANIC for one arm, one sample per :meth:`step`.
+
+    ``source`` is a preset name, a TOML path, a resolved scenario (dict) or a built
+    :class:`~anic.engine.Model`; ``overrides`` are dotted keys as for :func:`anic.resolve`.
+    """
+
+    def __init__(self, source: str | Path | dict | Model = "case1", overrides: dict[str, Any] | None = None,
+                 variant: str | None = None):
+        if isinstance(source, Model):
+            self.model = source
+        else:
+            cfg = source if isinstance(source, dict) else resolve(source, overrides, variant)
+            self.model = build(cfg)
+        m = self.model
+        self.n = int(m.q0.shape[0])
+        self.dt = float(m.dt)
+        _, os0, cs0, _ = init_state(m)
+        x0, unravel = ravel_pytree((os0, cs0))
+
+        def _step(x, k, q, F_e):
+            os_, cs = unravel(x)
+            cs2, u, _ = update(m, k, os_, cs, q, F_e)
+            os2, _ = m.observer.step(os_, q, u, F_e, m.dt)
+            return ravel_pytree((os2, cs2))[0], u
+
+        # the model is a constant of the compiled function: a call passes 4 small arrays; the jitted
+        # function (not its ``Compiled`` object) takes JAX's C++ dispatch path
+        self._step = jax.jit(_step)
+        jax.block_until_ready(self._step(x0, np.int64(0), np.zeros(self.n), np.zeros(self.n)))  # compile now
+        self._unravel = unravel
+        self._init = jax.jit(lambda q0: ravel_pytree(init_state(m.replace(q0=q0))[1:3])[0])
+        self.reset()
+
+    def reset(self, q0=None) -> None:
+        """Start again at sample 0: x̂1(0) = q0 (default: the scenario's initial pose), x̂2 = x̂3 = 0,
+        weights 0, controller in free-space mode."""
+        q0 = self.model.q0 if q0 is None else self._vector("q0", q0)
+        self._x = self._init(jnp.asarray(q0, jnp.float64))
+        self.k = 0
+
+    def _vector(self, name: str, v) -> np.ndarray:
+        a = np.asarray(v, dtype=np.float64)
+        if a.shape != (self.n,):
+            raise ConfigError(name, f"expected {self.n} values (one per joint or task axis), got shape {a.shape}")
+        if not np.isfinite(a).all():
+            raise ConfigError(name, f"must be finite, got {a.tolist()}")
+        return a
+
+    def step(self, q, F_e) -> np.ndarray:
+        """One sample: measured joint positions ``q`` [rad] and contact force ``F_e`` [N] (task
+        axes) in, armature voltages u [V] out; the internal sample counter advances by one."""
+        x, u = self._step(self._x, np.int64(self.k), self._vector("q", q), self._vector("F_e", F_e))
+        self._x = x
+        self.k += 1
+        return np.asarray(u)
+
+    @property
+    def state(self):
+        """The current (observer, controller) states (pytrees of JAX arrays)."""
+        return self._unravel(self._x)
