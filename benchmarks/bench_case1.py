@@ -4,6 +4,10 @@ Not a test: run ``python benchmarks/bench_case1.py`` and read the Markdown table
 Run times are the median and the minimum of ``--reps`` repetitions after compilation
 (the minimum is the least noisy figure on a shared machine). Batch throughput is in
 run-steps per second: B runs x n_steps control samples / wall time of one batched call.
+Rows: one run with its time series (``anic.simulate``, what ``anic run`` does); ``simulate_batch``
+(time series of every run) for B = 1 and ``--batch``; the Monte Carlo loop
+(``engine.simulate_metrics_batch``: metrics inside the loop, no time series) for B = 1, 64 and
+1024 on one device (``--metrics-batches``).
 """
 
 from __future__ import annotations
@@ -45,6 +49,10 @@ def main(argv=None) -> None:
     ap.add_argument("--batch-duration", type=float, default=5.0,
                     help="duration in s of each run in the large batch (default 5 s)")
     ap.add_argument("--no-batch", action="store_true", help="skip the batch measurements")
+    ap.add_argument("--metrics-batches", type=int, nargs="*", default=[1, 64, 1024],
+                    help="batch sizes of the Monte Carlo loop (default 1 64 1024)")
+    ap.add_argument("--metrics-duration", type=float, default=2.0,
+                    help="duration in s of each run in the Monte Carlo loop rows (default 2 s)")
     args = ap.parse_args(argv)
 
     rows = []
@@ -63,10 +71,18 @@ def main(argv=None) -> None:
             rows.append((f"simulate_batch B={B}", B, mb.n_steps * float(mb.dt), mb.n_steps, tc, med, mn,
                          1e6 * mn / (B * mb.n_steps), B * mb.n_steps / mn))
 
+        for B in args.metrics_batches:
+            mb = _model(args.metrics_duration)
+            stacked = engine.stack([mb] * B)
+            tc, ts = _time(engine._run_metrics_batch_jit, stacked, args.reps)
+            med, mn = statistics.median(ts), min(ts)
+            rows.append((f"simulate_metrics_batch B={B}", B, mb.n_steps * float(mb.dt), mb.n_steps, tc, med, mn,
+                         1e6 * mn / (B * mb.n_steps), B * mb.n_steps / mn))
+
     print(f"Machine: {platform.platform()}, {platform.processor() or platform.machine()}, "
           f"{os.cpu_count()} CPUs; Python {platform.python_version()}, jax {jax.__version__}, "
           f"backend {jax.default_backend()}; reps = {args.reps}\n")
-    print("| case | B | duration [s] | steps/run | compile [s] | run median [s] | run min [s] | µs/step (min) | run-steps/s (min) |")
+    print("| case | B | duration [s] | steps/run | compile [s] | run median [s] | run min [s] | µs per run-step (min) | run-steps/s (min) |")
     print("|---|---:|---:|---:|---:|---:|---:|---:|---:|")
     for name, B, dur, n, tc, med, mn, us, thr in rows:
         print(f"| {name} | {B} | {dur:g} | {n} | {tc:.2f} | {med:.3f} | {mn:.3f} | {us:.2f} | {thr:,.0f} |")

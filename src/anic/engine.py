@@ -345,20 +345,20 @@ def _run(m: Model):
 def _run_metrics(m: Model):
     """The same loop as :func:`_run`, but it keeps no time series: the metrics of
     :mod:`anic.metrics` are accumulated inside the loop (``metrics.online_*``), so the memory
-    of a batch does not grow with the duration. Returns a dict of scalar metrics."""
+    of a batch does not grow with the duration (the references, too, are evaluated inside the
+    loop, not for all samples before it). Returns a dict of scalar metrics."""
     from . import metrics as met
 
-    carry0, refs = _start(m, m.n_steps, 1)
-    refs = jax.tree_util.tree_map(lambda a: a[:, 0], refs)
+    carry0 = (jnp.zeros((), jnp.int64), init_state(m), jnp.array(False), jnp.array(jnp.nan))
     n = m.q0.shape[0]
 
-    def body(carry, refs):
+    def body(carry, _):
         (k, x, div, t_div), acc = carry
-        x2, keep, t_div, rec, valid = _advance(m, k, x, div, t_div, refs)
+        x2, keep, t_div, rec, valid = _advance(m, k, x, div, t_div, None)
         acc = met.online_update(acc, rec, k * m.dt, valid, m.actuator.voltage_limit if m.actuator.limit_voltage else 0.0)
         return ((k + 1, x2, keep, t_div), acc), None
 
-    (carry, acc), _ = jax.lax.scan(body, (carry0, met.online_init(n)), refs, length=m.n_steps)
+    (carry, acc), _ = jax.lax.scan(body, (carry0, met.online_init(n)), None, length=m.n_steps)
     out = met.online_finalize(acc, m.dt)
     out["diverged"], out["diverged_at_s"] = carry[2], carry[3]
     return out

@@ -37,19 +37,6 @@ def inv(A):
     return jnp.linalg.inv(A)
 
 
-def matvec(A, x):
-    """A x for a small matrix, written as a sum of scaled columns (up to 4 columns): on CPU it fuses
-    with its neighbours into one elementwise kernel, where ``A @ x`` is a separate batched dot."""
-    if A.shape[1] > 4:
-        return A @ x
-    return sum(A[:, j] * x[j] for j in range(A.shape[1]))
-
-
-def rmatvec(A, x):
-    """Aᵀ x for a small matrix (see :func:`matvec`)."""
-    return matvec(A.T, x)
-
-
 def potential_energy(robot, q):
     """V(q) with G = dV/dq: the model's ``potential(q)`` if it has one, else the integral
     of G along the straight line from 0 to q (65-point trapezoid)."""
