@@ -10,7 +10,7 @@ import os
 
 # Single-threaded XLA kernels in the tests: results must not depend on how the CPU's
 # threads are shared with other work (one CI run saw a baseline differ; never reproduced).
-os.environ.setdefault("XLA_FLAGS", "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1")
+os.environ.setdefault("XLA_FLAGS", "--xla_cpu_multi_thread_eigen=false")
 
 import jax  # noqa: E402
 import pytest  # noqa: E402

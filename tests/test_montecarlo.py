@@ -247,7 +247,7 @@ def test_file_perturbations_are_extended_by_the_cli_and_a_study_needs_one(tmp_pa
     assert rc == 2 and "`montecarlo.perturb`" in err and "uniform(1)" in err
     assert not (tmp_path / "o").exists()
     # the file's perturbation comes first, the CLI's is added
-    rc, out, err = _call(["montecarlo", str(f), "--runs", "2", "--batch", "2", "--chunk", "2", "--out", str(tmp_path / "s"),
+    rc, out, err = _call(["montecarlo", str(f), "--runs", "2", "--batch", "2", "--chunk", "2", "--devices", "1", "--out", str(tmp_path / "s"),
                           "--no-figures", *SETS[:2], "--perturb", "environment.K_e*=uniform(-0.1, 0.1)"])
     assert rc == 0, err
     man = json.loads((tmp_path / "s" / "manifest.json").read_text())["definition"]
@@ -261,7 +261,7 @@ def test_the_paper_cases_declare_a_default_perturbation_set(tmp_path):
     declared = resolve("case1")["montecarlo.perturb"]
     assert len(declared) >= 5 and all(resolve(c)["montecarlo.perturb"] == declared for c in ("case2", "case3"))
     assert resolve("case1")["force.amplitude"] == 0.0 and resolve("case2")["force.amplitude"] == 20.0  # still Case 1 and 2
-    rc, out, err = _call(["montecarlo", "case1", "--runs", "2", "--batch", "2", "--chunk", "2", "--out", str(tmp_path / "d"),
+    rc, out, err = _call(["montecarlo", "case1", "--runs", "2", "--batch", "2", "--chunk", "2", "--devices", "1", "--out", str(tmp_path / "d"),
                           "--no-figures", "--set", "simulation.duration=0.5"])
     assert rc == 0, err
     man = json.loads((tmp_path / "d" / "manifest.json").read_text())["definition"]
@@ -301,7 +301,7 @@ def test_sigkill_mid_study_then_resume_equals_uninterrupted(tmp_path):
     runs, chunk = 40, 2
     out = tmp_path / "k"
     argv = [sys.executable, "-m", "anic.cli", "montecarlo", "case1", "--runs", str(runs), "--chunk", str(chunk), "--batch", str(W),
-            "--out", str(out), "--no-figures", *SETS, *[f"--perturb={p}" for p in PERTURB]]
+            "--devices", "1", "--out", str(out), "--no-figures", *SETS, *[f"--perturb={p}" for p in PERTURB]]
     env = {**os.environ, "ANIC_CACHE_DIR": str(tmp_path / "cache")}  # the rerun loads the compiled loop from here
     p = subprocess.Popen(argv, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     first = out / "chunks" / "chunk-00000.json"

@@ -109,9 +109,12 @@ def cmd_montecarlo(a) -> int:
     if a.seed is not None:
         overrides["montecarlo.seed"] = a.seed
     resolve(a.scenario, overrides, a.variant)  # validate before anything is written
+    if a.devices is None:
+        a.devices = 1 if a.scheduler else 2
     if a.devices > 1 and "xla_force_host_platform_device_count" not in os.environ.get("XLA_FLAGS", ""):
-        # CPU devices for the batch split; read when JAX creates its CPU client (nothing has run yet)
-        os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + f" --xla_force_host_platform_device_count={a.devices}").strip()
+        # CPU devices for the batch split; read when JAX creates its CPU client (nothing has run yet).
+        # Put first: XLA stops reading flags at a token it does not know.
+        os.environ["XLA_FLAGS"] = (f"--xla_force_host_platform_device_count={a.devices} " + os.environ.get("XLA_FLAGS", "")).strip()
     enable_compilation_cache()
     out = Path(a.out) if a.out else Path("out") / f"montecarlo_{Path(a.scenario).stem}"
     summary = run_study(a.scenario, overrides, runs=a.runs, out=out, perturb=a.perturb, chunk=a.chunk, batch=a.batch,
@@ -166,11 +169,12 @@ def parser() -> argparse.ArgumentParser:
                     help="KEY*=DIST (relative), KEY+=DIST (offset) or KEY=DIST (set); DIST uniform(lo, hi), normal(mean, std) "
                          "or normal(mean, std, lo, hi); added to montecarlo.perturb (repeatable)")
     mc.add_argument("--chunk", type=int, default=64, metavar="K", help="runs per saved chunk / Dask task (default 64)")
-    mc.add_argument("--batch", type=int, default=64, metavar="W",
-                    help="lanes per compiled batch (default 64, at most --runs); results depend on it, not on --chunk")
-    mc.add_argument("--devices", type=int, default=1, metavar="D",
+    mc.add_argument("--batch", type=int, default=32, metavar="W",
+                    help="lanes per compiled batch (default 32, at most --runs); results depend on it, not on --chunk")
+    mc.add_argument("--devices", type=int, default=None, metavar="D",
                     help="split each call over D local devices (CPU: D host devices), D groups of W lanes at once; "
-                         "use --chunk >= D*W; part of the study definition, like --batch (default 1)")
+                         "use --chunk >= D*W; part of the study definition, like --batch (default 2, both cores of a "
+                         "2-core machine; 1 with --scheduler, whose workers start JAX themselves; docs/montecarlo.md)")
     mc.add_argument("--scheduler", metavar="ADDRESS", help="run the chunks on this Dask distributed scheduler (tcp://host:port)")
     mc.add_argument("--no-figures", action="store_true", help="skip figures/")
     mc.set_defaults(func=cmd_montecarlo)

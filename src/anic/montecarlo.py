@@ -56,7 +56,7 @@ __all__ = ["Spec", "parse_spec", "perturbable", "sample_run", "run_chunk", "run_
            "DEFAULT_CHUNK", "DEFAULT_BATCH", "MAIN_METRICS"]
 
 DEFAULT_CHUNK = 64
-DEFAULT_BATCH = 64
+DEFAULT_BATCH = 32
 
 #: Keys that fix the number of samples (a static size of the compiled loop): never perturbed.
 _STATIC_SIZE_KEYS = ("simulation.duration", "simulation.dt")
