@@ -214,3 +214,14 @@ def test_invalid_toml_message_names_the_file(tmp_path):
     p = _file(tmp_path, "x = = 1\n", name="broken.toml")
     with pytest.raises(ConfigError, match="broken.toml"):
         resolve(p)
+
+
+def test_the_package_version_is_the_one_of_pyproject():
+    """One source of truth for the version stored with every output."""
+    import tomllib
+    from pathlib import Path
+
+    import anic
+
+    meta = tomllib.loads((Path(__file__).parents[1] / "pyproject.toml").read_text())
+    assert anic.__version__ == meta["project"]["version"]

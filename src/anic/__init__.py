@@ -9,7 +9,12 @@ The public API (everything the ``anic`` command does is available from here):
 - a 1 kHz loop on a real arm: :class:`RealtimeController` (``reset``, ``step(q, F_e) -> u``)
 """
 
-__version__ = "0.1.0"
+from importlib.metadata import PackageNotFoundError as _NotFound, version as _version
+
+try:  # one source of truth: pyproject.toml's version, as installed
+    __version__ = _version("anic")
+except _NotFound:  # a source tree on sys.path without installation
+    __version__ = "0+unknown"
 
 import os as _os
 
