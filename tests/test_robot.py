@@ -101,6 +101,11 @@ class WrongShapeMass(Planar2):
         return jnp.eye(3)
 
 
+class SlippedForwardDynamics(Planar2):
+    def forward_dynamics(self, q, dq, tau):
+        return super().forward_dynamics(q, dq, tau) + jnp.array([0.0, 1e-3])  # a small slip in one joint
+
+
 BROKEN = {
     "printed_coriolis": (PrintedCoriolis(1.0, 1.0, 1.0, 1.0, 9.81), "skew"),
     "flipped_jacobian": (FlippedJacobian(1.0, 1.0, 1.0, 1.0, 9.81), "jacobian"),
@@ -109,6 +114,7 @@ BROKEN = {
     "asymmetric_mass": (AsymmetricMass(1.0, 1.0, 1.0, 1.0, 9.81), "symmetric"),
     "indefinite_mass": (Planar2(-3.0, 1.0, 1.0, 1.0, 9.81), "positive definite"),
     "wrong_shape_mass": (WrongShapeMass(1.0, 1.0, 1.0, 1.0, 9.81), "shape"),
+    "slipped_forward_dynamics": (SlippedForwardDynamics(1.0, 1.0, 1.0, 1.0, 9.81), "forward_dynamics"),
 }
 
 

@@ -19,7 +19,7 @@ import jax.numpy as jnp
 from ._pytree import pytree
 from .contact import Wall, wall_force
 from .motor import MotorParams, current_rate, torque
-from .robots.base import inv, potential_energy
+from .robots.base import forward_dynamics, potential_energy
 from .sensors import ActuatorParams, limit_current_rate
 
 
@@ -73,8 +73,8 @@ def rhs(p: PlantParams, t, x: PlantState, u):
     r = p.robot
     q, dq, i = x.q, x.dq, x.i
     F_e = wall_force(p.wall, r.fk(q))
-    tau = torque(p.motor, i) - r.coriolis(q, dq) @ dq - r.gravity(q) - friction(p, dq) - p.disturbance.tau(t) - r.jacobian(q).T @ F_e
-    ddq = inv(r.mass(q)) @ tau
+    tau = torque(p.motor, i) - friction(p, dq) - p.disturbance.tau(t) - r.jacobian(q).T @ F_e
+    ddq = forward_dynamics(r, q, dq, tau)
     di = current_rate(p.motor, i, dq, u, p.disturbance.voltage(t))
     if p.actuator is not None:
         di = limit_current_rate(p.actuator, i, di)

@@ -3,7 +3,8 @@
 A robot model is an immutable pytree with the functions of Eqs. (7), (12)-(13):
 ``mass(q)`` M(q), ``coriolis(q, dq)`` C(q, q̇) (Christoffel form, so that Ṁ - 2C is
 skew, Property 2), ``gravity(q)`` G(q), ``fk(q)`` X = P(q), ``jacobian(q)`` J(q) and
-``jacobian_dot(q, dq)`` J̇(q, q̇). The observer and the controller need a square,
+``jacobian_dot(q, dq)`` J̇(q, q̇), and optionally ``forward_dynamics(q, dq, tau)``, a closed form
+of q̈ = M⁻¹(τ − C q̇ − G) (:func:`forward_dynamics`). The observer and the controller need a square,
 invertible J (task space of dimension n, Sec. 2.2). ``check_robot`` tests a model
 numerically, as Gymnasium's ``check_env`` tests an environment.
 """
@@ -37,6 +38,15 @@ def inv(A):
     return jnp.linalg.inv(A)
 
 
+def forward_dynamics(robot, q, dq, tau):
+    """q̈ = M(q)⁻¹(τ − C(q, q̇) q̇ − G(q)) (Eq. 7 solved for q̈): the model's own
+    ``forward_dynamics(q, dq, tau)`` if it has one (a closed form, like Pinocchio's ABA next to
+    CRBA + solve), else from ``mass``, ``coriolis`` and ``gravity``."""
+    if hasattr(robot, "forward_dynamics"):
+        return robot.forward_dynamics(q, dq, tau)
+    return inv(robot.mass(q)) @ (tau - robot.coriolis(q, dq) @ dq - robot.gravity(q))
+
+
 def potential_energy(robot, q):
     """V(q) with G = dV/dq: the model's ``potential(q)`` if it has one, else the integral
     of G along the straight line from 0 to q (65-point trapezoid)."""
@@ -51,7 +61,8 @@ def check_robot(robot, n_samples: int = 16, seed: int = 0, atol: float = 1e-9) -
     """Check a robot model at random states; raise ``AssertionError`` naming the failed property.
 
     Checks: shapes; M(q) symmetric positive definite; Ṁ - 2C skew-symmetric (Ṁ by
-    autodiff); J = ∂P/∂q; J̇ = d/dt J; G is a gradient field (its Jacobian is symmetric).
+    autodiff); J = ∂P/∂q; J̇ = d/dt J; G is a gradient field (its Jacobian is symmetric); an
+    optional closed-form ``forward_dynamics(q, dq, tau)`` equals M⁻¹(τ − C q̇ − G).
     """
     rng = np.random.default_rng(seed)
     n = robot.n
@@ -71,3 +82,8 @@ def check_robot(robot, n_samples: int = 16, seed: int = 0, atol: float = 1e-9) -
         assert jnp.allclose(robot.jacobian_dot(q, dq), Jdot, atol=1e-8), "jacobian_dot != d/dt jacobian"
         dG = jax.jacfwd(robot.gravity)(q)
         assert jnp.allclose(dG, dG.T, atol=1e-8), "gravity(q) is not the gradient of a potential"
+        if hasattr(robot, "forward_dynamics"):
+            tau = jnp.asarray(rng.normal(0.0, 10.0, n))
+            ddq = jnp.linalg.solve(M, tau - robot.coriolis(q, dq) @ dq - robot.gravity(q))
+            assert jnp.allclose(robot.forward_dynamics(q, dq, tau), ddq, rtol=1e-10, atol=1e-10), \
+                "forward_dynamics(q, dq, tau) != M^-1 (tau - C dq - G)"

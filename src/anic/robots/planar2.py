@@ -45,6 +45,22 @@ class Planar2:
         m1, m2, l1, l2, g = self.m1, self.m2, self.l1, self.l2, self.g
         return jnp.array([(m1 + m2) * l1 * g * c1 + m2 * l2 * g * c12, m2 * l2 * g * c12])
 
+    def forward_dynamics(self, q, dq, tau):
+        """q̈ = M⁻¹(τ − C q̇ − G) in closed form (Cramer's rule on the 2x2 M). The same numbers as
+        the matrix form to rounding (``check_robot``); on CPU it compiles to a few fused kernels
+        where the matrix form needs batched dots and matrix assembly."""
+        m1, m2, l1, l2, g = self.m1, self.m2, self.l1, self.l2, self.g
+        c2, s2 = jnp.cos(q[1]), jnp.sin(q[1])
+        c1, c12 = jnp.cos(q[0]), jnp.cos(q[0] + q[1])
+        a = (m1 + m2) * l1**2 + m2 * l2**2 + 2 * m2 * l1 * l2 * c2
+        b = m2 * (l2**2 + l1 * l2 * c2)
+        d = m2 * l2**2
+        h = m2 * l1 * l2 * s2
+        r0 = tau[0] + h * dq[1] * dq[0] + h * (dq[0] + dq[1]) * dq[1] - ((m1 + m2) * l1 * g * c1 + m2 * l2 * g * c12)
+        r1 = tau[1] - h * dq[0] ** 2 - m2 * l2 * g * c12
+        det = a * d - b * b
+        return jnp.stack([(d * r0 - b * r1) / det, (a * r1 - b * r0) / det])
+
     def potential(self, q):
         """Gravitational potential V(q) in J, with G = dV/dq."""
         m1, m2, l1, l2, g = self.m1, self.m2, self.l1, self.l2, self.g
