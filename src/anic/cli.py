@@ -22,7 +22,7 @@ from . import __version__
 from .config import PRESETS, ConfigError, parse_override, resolve, to_toml
 
 _PRESET_DOCS = {
-    "case1": "Sec. 5.2 Case 1: circle, constant force F_d = 50 N (Figs. 1-7)",
+    "case1": "Sec. 5.2 Case 1: circle, constant force F_d = 50 N (Figs. 1-7); declares the default Monte Carlo set",
     "case2": "Sec. 5.2 Case 2: circle, F_d = 50 + 20 sin(2t) N (Figs. 8-14)",
     "case3": "Sec. 5.2 Case 3: lemniscate (Eq. 87 reconstructed), larger disturbances (Figs. 15-21)",
     "case1_realistic": "Case 1 with +-48 V, a 2^16-count encoder, 0.5 N force noise and a one-sample delay (docs/realism.md)",
@@ -132,7 +132,7 @@ def cmd_config(a) -> int:
 
 def cmd_presets(a) -> int:
     for p in PRESETS:
-        print(f"{p:8s} {_PRESET_DOCS[p]}")
+        print(f"{p:{max(map(len, PRESETS))}s}  {_PRESET_DOCS[p]}")
     return 0
 
 

@@ -9,14 +9,20 @@ One control period of length dt, at t_k = k dt:
 5. plant (Eqs. 7-8) RK4 over [t_k, t_{k+1}] with u_k held, ``substeps`` steps.
 
 A whole run is one jit-compiled ``lax.scan`` in float64 (outer scan over blocks of
-``weights_every`` samples, at whose ends the network weights are stored). The loop
-carries the (plant, observer, controller) states packed into one vector, and step 2,
-a function of time only, is evaluated for all samples before the loop and fed in as
-the scan input (both only cut per-step kernel launches; the arithmetic is unchanged).
-Divergence is detected inside the loop: the first sample whose new state is non-finite
-or whose physical states or u exceed ``max_state`` in magnitude freezes the states,
-sets ``diverged`` and records the time; recorded signals after it are NaN. :func:`simulate_batch` runs the same function under
-``vmap`` over stacked models; there is no second implementation.
+``weights_every`` samples, at whose ends the network weights are stored). Steps 2-3 are
+:func:`update`, which :class:`anic.RealtimeController` calls alone on a real arm. Divergence
+is detected inside the loop: the first sample whose new state is non-finite or whose
+physical states or u exceed ``max_state`` in magnitude freezes the states, sets
+``diverged`` and records the time; recorded signals after it are NaN.
+:func:`simulate_batch` runs the same function under ``vmap`` over stacked models, and
+:func:`simulate_metrics_batch` the same loop keeping metrics instead of time series (the
+Monte Carlo loop); there is no second implementation.
+
+Layout choices that only cut kernel launches on CPU (the values are the same): a single run
+(:func:`_run`) carries its states packed into one vector and evaluates step 2, a function of
+time only, for all samples before the loop; the Monte Carlo loop (:func:`_run_metrics`)
+carries the state pytree, one select per leaf for the divergence hold, and evaluates step 2
+inside the loop, so that its memory is O(batch) (docs/performance.md).
 """
 
 from __future__ import annotations
