@@ -18,13 +18,26 @@ except _NotFound:  # a source tree on sys.path without installation
 
 import os as _os
 
-# XLA:CPU reads this when JAX starts its CPU client (so it acts only if nothing has run yet): the
-# default scheduler orders the loop's ~100-350 tiny kernels per sample for concurrency across
-# threads, whose hand-offs cost more than the kernels. The sequential order makes a 50 s run and a
-# real-time update ~1.6x faster, with bit-identical results (docs/performance.md). Set
-# ANIC_XLA_DEFAULTS=0 to leave XLA_FLAGS alone. Put first: XLA stops reading at a token it does not know.
-if _os.environ.get("ANIC_XLA_DEFAULTS", "1") != "0" and "concurrency_optimized_scheduler" not in _os.environ.get("XLA_FLAGS", ""):
-    _os.environ["XLA_FLAGS"] = ("--xla_cpu_enable_concurrency_optimized_scheduler=false " + _os.environ.get("XLA_FLAGS", "")).strip()
+
+def _xla_defaults() -> None:
+    """XLA:CPU reads this when JAX starts its CPU client (so it acts only if nothing has run yet):
+    the default scheduler orders the loop's ~100-350 tiny kernels per sample for concurrency across
+    threads, whose hand-offs cost more than the kernels. The sequential order makes a 50 s run and a
+    real-time update ~1.6x faster, with bit-identical results (docs/performance.md). Only for the
+    jaxlib line it was verified with (an unknown flag aborts XLA); ANIC_XLA_DEFAULTS=0 leaves
+    XLA_FLAGS alone. Put first: XLA stops reading at a token it does not know."""
+    flags = _os.environ.get("XLA_FLAGS", "")
+    if _os.environ.get("ANIC_XLA_DEFAULTS", "1") == "0" or "concurrency_optimized_scheduler" in flags:
+        return
+    try:
+        major, minor = (int(x) for x in _version("jaxlib").split(".")[:2])
+    except (_NotFound, ValueError):
+        return
+    if (major, minor) == (0, 10):
+        _os.environ["XLA_FLAGS"] = ("--xla_cpu_enable_concurrency_optimized_scheduler=false " + flags).strip()
+
+
+_xla_defaults()
 
 from .config import FIXES as FIXES, PRESETS as PRESETS, SCHEMA as SCHEMA
 from .config import ConfigError as ConfigError, load_scenario as load_scenario, resolve as resolve, to_toml as to_toml
