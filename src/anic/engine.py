@@ -76,7 +76,9 @@ class Model:
 
 
 def _arr(x):
-    return jnp.asarray(x, dtype=jnp.float64)
+    # host (NumPy) leaves: building a model is Python work (~1 ms, not ~4 ms with a device array
+    # per leaf, which a Monte Carlo study pays per run); jit moves them at the call
+    return np.asarray(x, dtype=np.float64)
 
 
 def _robot(cfg, prefix):

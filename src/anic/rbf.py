@@ -4,6 +4,7 @@ $\\phi_j(x) = \\exp(-\\|x - c_j\\|^2 / \\delta_j^2)$."""
 from __future__ import annotations
 
 import jax.numpy as jnp
+import numpy as np
 
 from ._pytree import pytree
 
@@ -18,8 +19,8 @@ class RBF:
 
 def diagonal_centers(n_nodes: int, n_inputs: int, lo: float, hi: float):
     """Table 1's "[-5, 5]_20": c_j = c_j 1 with c_j evenly spaced in [lo, hi]."""
-    c = jnp.linspace(lo, hi, n_nodes)
-    return jnp.repeat(c[:, None], n_inputs, axis=1)
+    c = np.linspace(lo, hi, n_nodes)
+    return np.repeat(c[:, None], n_inputs, axis=1)
 
 
 def features(net: RBF, x):
