@@ -5,7 +5,8 @@ The public API (everything the ``anic`` command does is available from here):
 - scenarios: :func:`resolve`, :func:`load_scenario`, :data:`SCHEMA`, :data:`FIXES`, :class:`ConfigError`
 - numerics: :func:`build`, :func:`simulate`, :func:`simulate_batch`, :func:`stack`, :data:`SIGNALS`
 - runs: :func:`run`, :func:`write_run`, :func:`read_run`, :class:`RunResult`, :func:`compute_metrics`
-- robots: :class:`Planar2`, :func:`check_robot`
+- robots: :class:`Planar2`, :func:`check_robot`, :func:`with_robot` (another arm in the same engine),
+  :func:`pytree` / :func:`static` (the frozen-dataclass decorator its parameters need)
 - a 1 kHz loop on a real arm: :class:`RealtimeController` (``reset``, ``step(q, F_e) -> u``)
 """
 
@@ -42,8 +43,9 @@ _xla_defaults()
 from .config import FIXES as FIXES, PRESETS as PRESETS, SCHEMA as SCHEMA
 from .config import ConfigError as ConfigError, load_scenario as load_scenario, resolve as resolve, to_toml as to_toml
 from .engine import SIGNALS as SIGNALS, Model as Model, build as build, simulate as simulate
-from .engine import simulate_batch as simulate_batch, stack as stack
+from .engine import simulate_batch as simulate_batch, stack as stack, with_robot as with_robot
 from .realtime import RealtimeController as RealtimeController
 from .metrics import METRICS as METRICS, compute as compute_metrics
+from ._pytree import pytree as pytree, static as static
 from .robots import Planar2 as Planar2, check_robot as check_robot
 from .rundir import RunResult as RunResult, run as run, read as read_run, write as write_run

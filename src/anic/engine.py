@@ -155,6 +155,35 @@ def build(cfg: dict[str, Any], *, observer_learn: bool = True, controller_learn:
     )
 
 
+def with_robot(m: Model, actual, nominal=None) -> Model:
+    """The same model with another arm: ``actual`` is simulated (the plant), ``nominal`` (default:
+    ``actual``) is what the observer and the controller know. Both must follow
+    :class:`anic.robots.base.RobotModel` with the model's number of joints; they are checked with
+    :func:`anic.check_robot` first (an ``AssertionError`` names the failed property), and the
+    reference's start point is recomputed from the new forward kinematics."""
+    from .config import ConfigError
+    from .robots.base import check_robot
+
+    nominal = actual if nominal is None else nominal
+    for name, r in (("actual", actual), ("nominal", nominal)):
+        if jax.tree_util.tree_leaves(r) == [r]:
+            raise ConfigError(name, f"{type(r).__name__} is not a JAX pytree; decorate its class (and each subclass) "
+                                    "with @anic.pytree, so that its parameters are leaves")
+    # float64 leaves, like the ones build makes (a user's model may hold Python floats)
+    actual, nominal = (jax.tree_util.tree_map(lambda x: np.asarray(x, np.float64), r) for r in (actual, nominal))
+    n = int(np.shape(m.q0)[0])
+    for name, r in (("actual", actual), ("nominal", nominal)):
+        if getattr(r, "n", None) != n:
+            raise ConfigError(name, f"the robot has n = {getattr(r, 'n', None)} joints, the model {n}")
+        check_robot(r, n_samples=4)
+    return m.replace(
+        plant=m.plant.replace(robot=actual),
+        observer=m.observer.replace(robot=nominal) if hasattr(m.observer, "robot") else m.observer,
+        controller=m.controller.replace(robot=nominal) if hasattr(m.controller, "robot") else m.controller,
+        reference=m.reference.replace(X0=np.asarray(actual.fk(m.q0))),
+    )
+
+
 #: Recorded signals: name -> (unit, description). Vector signals have one column per
 #: joint or task axis (suffix _1, _2 in tables).
 SIGNALS: dict[str, tuple[str, str]] = {

@@ -1,0 +1,109 @@
+"""Another arm plugged into the same engine: ``anic.with_robot`` (docs: README "Your own arm")."""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+import pytest
+
+import anic
+from anic._pytree import pytree
+
+
+@pytree
+class RodArm:
+    """Two uniform rods about z: mass m_i [kg], length l_i [m], centre of mass at l_i / 2,
+    inertia m_i l_i^2 / 12 about it (the paper's arm has point masses at the link tips)."""
+
+    m1: float
+    m2: float
+    l1: float
+    l2: float
+    g: float
+
+    n = 2
+
+    def mass(self, q):
+        m1, m2, l1, l2 = self.m1, self.m2, self.l1, self.l2
+        c2 = jnp.cos(q[1])
+        I1, I2 = m1 * l1**2 / 12, m2 * l2**2 / 12
+        a = m1 * (l1 / 2) ** 2 + I1 + m2 * (l1**2 + (l2 / 2) ** 2 + l1 * l2 * c2) + I2
+        b = m2 * ((l2 / 2) ** 2 + l1 * l2 / 2 * c2) + I2
+        d = m2 * (l2 / 2) ** 2 + I2 + 0.0 * c2
+        return jnp.array([[a, b], [b, d]])
+
+    def coriolis(self, q, dq):
+        h = self.m2 * self.l1 * self.l2 / 2 * jnp.sin(q[1])
+        return jnp.array([[-h * dq[1], -h * (dq[0] + dq[1])], [h * dq[0], 0.0 * h]])
+
+    def gravity(self, q):
+        c1, c12 = jnp.cos(q[0]), jnp.cos(q[0] + q[1])
+        m1, m2, l1, l2, g = self.m1, self.m2, self.l1, self.l2, self.g
+        return jnp.array([(m1 / 2 + m2) * l1 * g * c1 + m2 * l2 / 2 * g * c12, m2 * l2 / 2 * g * c12])
+
+    def fk(self, q):
+        q12 = q[0] + q[1]
+        return jnp.array([self.l1 * jnp.cos(q[0]) + self.l2 * jnp.cos(q12), self.l1 * jnp.sin(q[0]) + self.l2 * jnp.sin(q12)])
+
+    def jacobian(self, q):
+        s1, c1, s12, c12 = jnp.sin(q[0]), jnp.cos(q[0]), jnp.sin(q[0] + q[1]), jnp.cos(q[0] + q[1])
+        return jnp.array([[-self.l1 * s1 - self.l2 * s12, -self.l2 * s12], [self.l1 * c1 + self.l2 * c12, self.l2 * c12]])
+
+    def jacobian_dot(self, q, dq):
+        s1, c1, s12, c12 = jnp.sin(q[0]), jnp.cos(q[0]), jnp.sin(q[0] + q[1]), jnp.cos(q[0] + q[1])
+        w1, w12 = dq[0], dq[0] + dq[1]
+        return jnp.array([[-self.l1 * c1 * w1 - self.l2 * c12 * w12, -self.l2 * c12 * w12],
+                          [-self.l1 * s1 * w1 - self.l2 * s12 * w12, -self.l2 * s12 * w12]])
+
+
+@pytest.fixture(scope="module")
+def case1():
+    cfg = anic.resolve("case1", {"simulation.duration": 15.0})
+    return cfg, anic.build(cfg)
+
+
+def test_an_arm_of_uniform_rods_runs_the_paper_scheme(case1):
+    """3 kg rods (nominal) against 3.6 / 3.3 kg (actual): the corrected scheme with the paper's gains
+    tracks the circle and regulates the force on an arm whose dynamics differ from the paper's."""
+    cfg, m = case1
+    anic.check_robot(RodArm(3.0, 3.0, 1.0, 1.0, 9.81))
+    m2 = anic.with_robot(m, RodArm(3.6, 3.3, 1.0, 1.0, 9.81), RodArm(3.0, 3.0, 1.0, 1.0, 9.81))
+    assert isinstance(m2.plant.robot, RodArm) and isinstance(m2.controller.robot, RodArm)
+    res = anic.run(config=cfg, model=m2)
+    met = res.metrics
+    assert not met["diverged"] and met["contact_time_s"] > 2.0
+    assert met["rms_pos_err_free_m"] < 0.02 and met["rms_force_err_contact_N"] < 2.0
+    # it is not the paper's arm: the same scenario with Planar2 gives other numbers
+    assert abs(met["rms_pos_err_free_m"] - anic.run(config=cfg, model=m).metrics["rms_pos_err_free_m"]) > 1e-4
+
+
+def test_the_papers_gains_do_not_carry_over_to_a_light_arm(case1):
+    """Negative finding: with a third of the paper arm's inertia (1 kg rods) the same gains diverge
+    within 0.1 s at 1 ms sampling; the run says so instead of crashing."""
+    cfg, m = case1
+    res = anic.run(config=cfg, model=anic.with_robot(m, RodArm(1.2, 1.1, 1.0, 1.0, 9.81), RodArm(1.0, 1.0, 1.0, 1.0, 9.81)))
+    assert res.metrics["diverged"] and res.metrics["diverged_at_s"] < 0.1
+
+
+@pytree
+class OneJoint(RodArm):
+    n = 1
+
+
+@pytree
+class SlippedJacobian(RodArm):
+    def jacobian(self, q):
+        return super().jacobian(q) * 1.01
+
+
+def test_with_robot_checks_the_arm_first(case1):
+    _, m = case1
+    with pytest.raises(anic.ConfigError, match="`actual`.*n = 1"):
+        anic.with_robot(m, OneJoint(1.0, 1.0, 1.0, 1.0, 9.81))
+    with pytest.raises(AssertionError, match="jacobian"):
+        anic.with_robot(m, RodArm(3.0, 3.0, 1.0, 1.0, 9.81), SlippedJacobian(3.0, 3.0, 1.0, 1.0, 9.81))
+
+    class NotAPytree(RodArm):  # a subclass without the decorator
+        pass
+
+    with pytest.raises(anic.ConfigError, match="`nominal`.*not a JAX pytree"):
+        anic.with_robot(m, RodArm(3.0, 3.0, 1.0, 1.0, 9.81), NotAPytree(3.0, 3.0, 1.0, 1.0, 9.81))
