@@ -6,21 +6,14 @@ import jax.numpy as jnp
 import pytest
 
 import anic
-from anic._pytree import pytree
+from anic import Planar2, pytree
 
 
 @pytree
-class RodArm:
+class RodArm(Planar2):
     """Two uniform rods about z: mass m_i [kg], length l_i [m], centre of mass at l_i / 2,
-    inertia m_i l_i^2 / 12 about it (the paper's arm has point masses at the link tips)."""
-
-    m1: float
-    m2: float
-    l1: float
-    l2: float
-    g: float
-
-    n = 2
+    inertia m_i l_i^2 / 12 about it (the paper's arm has point masses at the link tips). Same
+    kinematics as Planar2, so only the dynamics are new."""
 
     def mass(self, q):
         m1, m2, l1, l2 = self.m1, self.m2, self.l1, self.l2
@@ -40,19 +33,9 @@ class RodArm:
         m1, m2, l1, l2, g = self.m1, self.m2, self.l1, self.l2, self.g
         return jnp.array([(m1 / 2 + m2) * l1 * g * c1 + m2 * l2 / 2 * g * c12, m2 * l2 / 2 * g * c12])
 
-    def fk(self, q):
-        q12 = q[0] + q[1]
-        return jnp.array([self.l1 * jnp.cos(q[0]) + self.l2 * jnp.cos(q12), self.l1 * jnp.sin(q[0]) + self.l2 * jnp.sin(q12)])
-
-    def jacobian(self, q):
-        s1, c1, s12, c12 = jnp.sin(q[0]), jnp.cos(q[0]), jnp.sin(q[0] + q[1]), jnp.cos(q[0] + q[1])
-        return jnp.array([[-self.l1 * s1 - self.l2 * s12, -self.l2 * s12], [self.l1 * c1 + self.l2 * c12, self.l2 * c12]])
-
-    def jacobian_dot(self, q, dq):
-        s1, c1, s12, c12 = jnp.sin(q[0]), jnp.cos(q[0]), jnp.sin(q[0] + q[1]), jnp.cos(q[0] + q[1])
-        w1, w12 = dq[0], dq[0] + dq[1]
-        return jnp.array([[-self.l1 * c1 * w1 - self.l2 * c12 * w12, -self.l2 * c12 * w12],
-                          [-self.l1 * s1 * w1 - self.l2 * s12 * w12, -self.l2 * s12 * w12]])
+    def potential(self, q):
+        m1, m2, l1, l2, g = self.m1, self.m2, self.l1, self.l2, self.g
+        return (m1 / 2 + m2) * g * l1 * jnp.sin(q[0]) + m2 * g * l2 / 2 * jnp.sin(q[0] + q[1])
 
 
 @pytest.fixture(scope="module")
@@ -68,6 +51,10 @@ def test_an_arm_of_uniform_rods_runs_the_paper_scheme(case1):
     anic.check_robot(RodArm(3.0, 3.0, 1.0, 1.0, 9.81))
     m2 = anic.with_robot(m, RodArm(3.6, 3.3, 1.0, 1.0, 9.81), RodArm(3.0, 3.0, 1.0, 1.0, 9.81))
     assert isinstance(m2.plant.robot, RodArm) and isinstance(m2.controller.robot, RodArm)
+    # the subclass changes the dynamics, so the point-mass closed form is not used for it
+    q, dq, tau = jnp.array([0.3, 1.1]), jnp.array([0.7, -1.2]), jnp.array([2.0, -1.0])
+    r = m2.plant.robot
+    assert jnp.allclose(r.forward_dynamics(q, dq, tau), jnp.linalg.solve(r.mass(q), tau - r.coriolis(q, dq) @ dq - r.gravity(q)))
     res = anic.run(config=cfg, model=m2)
     met = res.metrics
     assert not met["diverged"] and met["contact_time_s"] > 2.0
