@@ -27,8 +27,6 @@ import sys
 import tempfile
 import time
 
-#: the study of ``anic montecarlo case1 --runs 1000``: Case 1's declared perturbation set
-PERTURB: list[str] = []
 FULL_RUNS, FULL_DURATION = 1000, 50.0
 
 
@@ -44,18 +42,18 @@ def _one(batch: int, devices: int, runs: int, duration: float) -> dict:
     chunk = batch * devices
     with tempfile.TemporaryDirectory() as d:
         t0 = time.perf_counter()
-        mc.run_study("case1", overrides, runs=chunk, out=f"{d}/warm", perturb=PERTURB, chunk=chunk, batch=batch,
+        mc.run_study("case1", overrides, runs=chunk, out=f"{d}/warm", chunk=chunk, batch=batch,
                      devices=devices, figures=False)
         t_warm = time.perf_counter() - t0
         t0 = time.perf_counter()
-        mc.run_study("case1", {**overrides, "montecarlo.seed": 1}, runs=runs, out=f"{d}/main", perturb=PERTURB, chunk=chunk,
+        mc.run_study("case1", {**overrides, "montecarlo.seed": 1}, runs=runs, out=f"{d}/main", chunk=chunk,
                      batch=batch, devices=devices, figures=False)
         wall = time.perf_counter() - t0
     # the per-run cost outside the loop (sampling, resolve + validation, build): it does not scale with duration
     from anic.config import resolve
 
     base = resolve("case1", overrides)
-    declared = list(base["montecarlo.perturb"]) + PERTURB
+    declared = list(base["montecarlo.perturb"])  # the study of `anic montecarlo case1`: Case 1's declared set
     study = {"base": base, "perturb": declared, "seed": 2, "runs": 64, "chunk": 64, "batch": 64, "vary_sensor_seed": False}
     specs = [mc.parse_spec(p) for p in declared]
     t0 = time.perf_counter()
@@ -73,12 +71,6 @@ def _one(batch: int, devices: int, runs: int, duration: float) -> dict:
             "peak_rss_MiB": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
 
 
-def resolve_case1() -> dict:
-    from anic.config import resolve
-
-    return resolve("case1")
-
-
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--batch", type=int, nargs="+", default=[64, 256], help="batch widths W (default 64 256)")
@@ -88,12 +80,14 @@ def main(argv=None) -> None:
     ap.add_argument("--full", action="store_true", help=f"measure the whole {FULL_RUNS} runs x {FULL_DURATION:g} s")
     ap.add_argument("--json", action="store_true", help=argparse.SUPPRESS)  # child mode: one configuration, JSON out
     args = ap.parse_args(argv)
+    from anic.config import resolve
+
     runs, duration = (FULL_RUNS, FULL_DURATION) if args.full else (args.runs, args.duration)
     if args.json:
         print(json.dumps(_one(args.batch[0], args.devices[0], runs, duration)))
         return
     print(f"Machine: {platform.machine()}, {os.cpu_count()} CPU cores, Python {platform.python_version()}. "
-          f"Study: Case 1 and its {len(resolve_case1()['montecarlo.perturb'])} declared perturbations, {runs} runs x {duration:g} s "
+          f"Study: Case 1 and its {len(resolve('case1')['montecarlo.perturb'])} declared perturbations, {runs} runs x {duration:g} s "
           f"({'measured in full' if args.full else f'extrapolated to {FULL_RUNS} x {FULL_DURATION:g} s'}).\n")
     print("| W | D | warm-up (compile + 1 call) | wall | runs/s | run-steps/s | µs per run-step (all in / loop) | "
           "build per run | 1000 x 50 s | peak RSS |")

@@ -72,8 +72,8 @@ import jax.numpy as jnp
 
 from ._pytree import pytree
 from .contact import Wall, update_mode
+from .engine import _arr, _motor, _robot, _wall, build
 from .motor import MotorParams
-from .robots import Planar2
 from .robots.base import inv
 
 # --- module-level default gains (documented; see the module docstring) -------------------
@@ -99,22 +99,6 @@ HYBRID_LAMBDA_REF = 1.6
 
 
 # --- small helpers -----------------------------------------------------------------------------
-
-def _arr(x):
-    return jnp.asarray(x, dtype=jnp.float64)
-
-
-def _robot(cfg, prefix="plant.nominal"):
-    return Planar2(*(_arr(cfg[f"{prefix}.{k}"]) for k in ("m1", "m2", "l1", "l2", "g")))
-
-
-def _motor(cfg, prefix="plant.nominal"):
-    return MotorParams(*(_arr(cfg[f"{prefix}.{k}"]) for k in ("L", "R", "K_B", "K_T")))
-
-
-def _wall(cfg):
-    return Wall(_arr(cfg["environment.x_e"]), _arr(cfg["environment.K_e"]))
-
 
 def current_gains(motor: MotorParams, bandwidth: float = CURRENT_BANDWIDTH):
     """(K_pI [V/A], K_iI [V/(A s)]) placing the nominal current loop at a double pole −bandwidth."""
@@ -458,8 +442,6 @@ def build_baseline(cfg: dict[str, Any], name: str):
     (with or without a current sensor): K_c1 = 500 N s/m asks for a velocity loop of hundreds of
     rad/s, which the model-free HGO's lagging estimate cannot close; it runs with
     ``controller.K_c1 = [10, 10]`` (tests/test_baselines.py)."""
-    from .engine import build
-
     m = build(cfg)
     if name == "anic_hgo":
         return m.replace(observer=hgo(cfg))

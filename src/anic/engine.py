@@ -81,12 +81,16 @@ def _arr(x):
     return np.asarray(x, dtype=np.float64)
 
 
-def _robot(cfg, prefix):
+def _robot(cfg, prefix="plant.nominal"):
     return Planar2(*(_arr(cfg[f"{prefix}.{k}"]) for k in ("m1", "m2", "l1", "l2", "g")))
 
 
-def _motor(cfg, prefix):
+def _motor(cfg, prefix="plant.nominal"):
     return MotorParams(*(_arr(cfg[f"{prefix}.{k}"]) for k in ("L", "R", "K_B", "K_T")))
+
+
+def _wall(cfg):
+    return Wall(_arr(cfg["environment.x_e"]), _arr(cfg["environment.K_e"]))
 
 
 def build(cfg: dict[str, Any], *, observer_learn: bool = True, controller_learn: bool = True,
@@ -106,7 +110,7 @@ def build(cfg: dict[str, Any], *, observer_learn: bool = True, controller_learn:
     def net(n_in):
         return RBF(diagonal_centers(nodes, n_in, lo, hi), width)
 
-    wall = Wall(_arr(cfg["environment.x_e"]), _arr(cfg["environment.K_e"]))
+    wall = _wall(cfg)
     sensors, actuator = sens.from_config(cfg)
     d = "plant.disturbance"
     plant = plant_mod.PlantParams(
@@ -141,7 +145,7 @@ def build(cfg: dict[str, Any], *, observer_learn: bool = True, controller_learn:
         amplitude=_arr(cfg["reference.circle.amplitude"]), omega=_arr(cfg["reference.circle.omega"]),
         phase=_arr(cfg["reference.circle.phase"]), lem_scale=_arr(cfg["reference.lemniscate.scale"]),
         lem_time_scale=_arr(cfg["reference.lemniscate.time_scale"]), lem_offset=_arr(cfg["reference.lemniscate.offset"]),
-        X0=plant.robot.fk(q0), smooth_start=_arr(cfg["reference.smooth_start"]),
+        X0=_arr(plant.robot.fk(q0)), smooth_start=_arr(cfg["reference.smooth_start"]),
         F_d=_arr(cfg["force.F_d"]), F_amp=_arr(cfg["force.amplitude"]), F_omega=_arr(cfg["force.omega"]),
         path=cfg["reference.path"],
     )
@@ -164,23 +168,25 @@ def with_robot(m: Model, actual, nominal=None) -> Model:
     from .config import ConfigError
     from .robots.base import check_robot
 
-    nominal = actual if nominal is None else nominal
-    for name, r in (("actual", actual), ("nominal", nominal)):
+    n = int(np.shape(m.q0)[0])
+
+    def checked(name, r):
         if jax.tree_util.tree_leaves(r) == [r]:
             raise ConfigError(name, f"{type(r).__name__} is not a JAX pytree; decorate its class (and each subclass) "
                                     "with @anic.pytree, so that its parameters are leaves")
-    # float64 leaves, like the ones build makes (a user's model may hold Python floats)
-    actual, nominal = (jax.tree_util.tree_map(lambda x: np.asarray(x, np.float64), r) for r in (actual, nominal))
-    n = int(np.shape(m.q0)[0])
-    for name, r in (("actual", actual), ("nominal", nominal)):
         if getattr(r, "n", None) != n:
             raise ConfigError(name, f"the robot has n = {getattr(r, 'n', None)} joints, the model {n}")
+        r = jax.tree_util.tree_map(_arr, r)  # float64 leaves, as build makes (a user's model may hold floats)
         check_robot(r, n_samples=4)
+        return r
+
+    actual = checked("actual", actual)
+    nominal = actual if nominal is None else checked("nominal", nominal)
     return m.replace(
         plant=m.plant.replace(robot=actual),
         observer=m.observer.replace(robot=nominal) if hasattr(m.observer, "robot") else m.observer,
         controller=m.controller.replace(robot=nominal) if hasattr(m.controller, "robot") else m.controller,
-        reference=m.reference.replace(X0=np.asarray(actual.fk(m.q0))),
+        reference=m.reference.replace(X0=_arr(actual.fk(m.q0))),
     )
 
 
@@ -324,9 +330,14 @@ def _advance(m: Model, k, carried, div, t_div, refs, unravel=None):
     return new, keep, t_div, rec, ~keep
 
 
+def _carry0(m: Model):
+    """Initial loop carry: (sample index, state, diverged, diverged_at_s)."""
+    return jnp.zeros((), jnp.int64), init_state(m), jnp.array(False), jnp.array(jnp.nan)
+
+
 def _start(m: Model, n_samples: int, block: int):
     """Initial loop carry and the references of every sample."""
-    carry0 = (jnp.zeros((), jnp.int64), init_state(m), jnp.array(False), jnp.array(jnp.nan))
+    carry0 = _carry0(m)
     # the references depend on time only: evaluate them for every sample before the loop
     k_all = jnp.arange(n_samples, dtype=jnp.int64)
     refs = jax.vmap(lambda k: references(m, k * m.dt))(k_all)
@@ -361,11 +372,11 @@ def _run(m: Model):
     t = jnp.arange(m.n_steps) * m.dt
     diverged, t_div = carry[2], carry[3]
     # samples at and after a divergence are NaN (the states were frozen there)
-    flat = jnp.where((diverged & (t >= t_div))[:, None], jnp.nan, flat)
+    after = (diverged & (t >= t_div))[:, None]
+    flat = jnp.where(after, jnp.nan, flat)
     raw, i0 = {}, 0
     for name, a in zip(_REF, refs):
-        a = a.reshape((n_blocks * B,) + a.shape[2:])[: m.n_steps]
-        raw[name] = jnp.where((diverged & (t >= t_div))[:, None], jnp.nan, a)
+        raw[name] = jnp.where(after, jnp.nan, a.reshape((n_blocks * B,) + a.shape[2:])[: m.n_steps])
     for name, shape in sizes:
         size = int(np.prod(shape))
         raw[name] = flat[:, i0 : i0 + size].reshape((m.n_steps,) + shape)
@@ -386,7 +397,7 @@ def _run_metrics(m: Model):
     loop, not for all samples before it). Returns a dict of scalar metrics."""
     from . import metrics as met
 
-    carry0 = (jnp.zeros((), jnp.int64), init_state(m), jnp.array(False), jnp.array(jnp.nan))
+    carry0 = _carry0(m)
     n = m.q0.shape[0]
 
     def body(carry, _):

@@ -44,6 +44,11 @@ def forward_dynamics(robot, q, dq, tau):
     CRBA + solve), else from ``mass``, ``coriolis`` and ``gravity``."""
     if hasattr(robot, "forward_dynamics"):
         return robot.forward_dynamics(q, dq, tau)
+    return matrix_forward_dynamics(robot, q, dq, tau)
+
+
+def matrix_forward_dynamics(robot, q, dq, tau):
+    """q̈ = M⁻¹(τ − C q̇ − G) from the model's ``mass``, ``coriolis`` and ``gravity``."""
     return inv(robot.mass(q)) @ (tau - robot.coriolis(q, dq) @ dq - robot.gravity(q))
 
 

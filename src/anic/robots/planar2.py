@@ -5,7 +5,7 @@ from __future__ import annotations
 import jax.numpy as jnp
 
 from .._pytree import pytree
-from .base import inv
+from .base import matrix_forward_dynamics
 
 
 @pytree
@@ -53,7 +53,7 @@ class Planar2:
         ``mass``, ``coriolis`` or ``gravity`` gets the matrix form instead, so it cannot go stale."""
         cls = type(self)
         if (cls.mass, cls.coriolis, cls.gravity) != (Planar2.mass, Planar2.coriolis, Planar2.gravity):
-            return inv(self.mass(q)) @ (tau - self.coriolis(q, dq) @ dq - self.gravity(q))
+            return matrix_forward_dynamics(self, q, dq, tau)
         m1, m2, l1, l2, g = self.m1, self.m2, self.l1, self.l2, self.g
         c2, s2 = jnp.cos(q[1]), jnp.sin(q[1])
         c1, c12 = jnp.cos(q[0]), jnp.cos(q[0] + q[1])
