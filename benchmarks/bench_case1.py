@@ -55,29 +55,20 @@ def main(argv=None) -> None:
                     help="duration in s of each run in the Monte Carlo loop rows (default 2 s)")
     args = ap.parse_args(argv)
 
-    rows = []
-    m = _model(args.duration)
-    tc, ts = _time(engine._run_jit, m, args.reps)
-    med, mn = statistics.median(ts), min(ts)
-    rows.append(("single run (jit)", 1, m.n_steps * float(m.dt), m.n_steps, tc, med, mn,
-                 1e6 * mn / m.n_steps, m.n_steps / mn))
+    def row(name, fn, B, duration):
+        m = _model(duration)
+        tc, ts = _time(fn, m if B is None else engine.stack([m] * B), args.reps)
+        B = B or 1
+        mn = min(ts)
+        return (name, B, m.n_steps * float(m.dt), m.n_steps, tc, statistics.median(ts), mn,
+                1e6 * mn / (B * m.n_steps), B * m.n_steps / mn)
 
+    rows = [row("single run (jit)", engine._run_jit, None, args.duration)]
     if not args.no_batch:
-        for B, dur in ((1, args.duration), (args.batch, args.batch_duration)):
-            mb = _model(dur)
-            stacked = engine.stack([mb] * B)
-            tc, ts = _time(engine._run_batch_jit, stacked, args.reps)
-            med, mn = statistics.median(ts), min(ts)
-            rows.append((f"simulate_batch B={B}", B, mb.n_steps * float(mb.dt), mb.n_steps, tc, med, mn,
-                         1e6 * mn / (B * mb.n_steps), B * mb.n_steps / mn))
-
-        for B in args.metrics_batches:
-            mb = _model(args.metrics_duration)
-            stacked = engine.stack([mb] * B)
-            tc, ts = _time(engine._run_metrics_batch_jit, stacked, args.reps)
-            med, mn = statistics.median(ts), min(ts)
-            rows.append((f"simulate_metrics_batch B={B}", B, mb.n_steps * float(mb.dt), mb.n_steps, tc, med, mn,
-                         1e6 * mn / (B * mb.n_steps), B * mb.n_steps / mn))
+        rows += [row(f"simulate_batch B={B}", engine._run_batch_jit, B, dur)
+                 for B, dur in ((1, args.duration), (args.batch, args.batch_duration))]
+        rows += [row(f"simulate_metrics_batch B={B}", engine._run_metrics_batch_jit, B, args.metrics_duration)
+                 for B in args.metrics_batches]
 
     print(f"Machine: {platform.platform()}, {platform.processor() or platform.machine()}, "
           f"{os.cpu_count()} CPUs; Python {platform.python_version()}, jax {jax.__version__}, "
