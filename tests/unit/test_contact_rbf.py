@@ -1,0 +1,63 @@
+"""The wall (Sec. 5.1), the latched contact-mode rule (D13) and the RBF network (Eqs. 1-4), by value."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from anic import contact, rbf
+from _hand import rbf as hand_rbf
+
+WALL = contact.Wall(np.asarray(1.3), np.asarray(2000.0))
+
+
+@pytest.mark.parametrize("x, F", [(1.2, 0.0), (1.3, 0.0), (1.31, 20.0), (1.4, 200.0)])
+def test_wall_force_is_a_spring_along_x_beyond_the_wall(x, F):
+    np.testing.assert_allclose(np.asarray(contact.wall_force(WALL, np.array([x, 0.7]))), [F, 0.0], atol=1e-9)
+
+
+# (mode before, F_e[0], x_r[0]) -> (mode after, entered)
+RULES = [
+    (0, 5.0, 1.35, 1, 1),  # free, pressing, reference beyond the wall: enter
+    (0, 0.0, 1.35, 0, 0),  # no force measured yet: stay free (F_e > 0 is required)
+    (0, -1.0, 1.35, 0, 0),
+    (0, 5.0, 1.30, 1, 1),  # x_r = x_e counts as beyond (>=)
+    (0, 5.0, 1.29, 0, 0),  # reference in free space: stay free
+    (1, 0.0, 1.35, 1, 0),  # latched: lost force does not leave
+    (1, 5.0, 1.35, 1, 0),
+    (1, 5.0, 1.30, 1, 0),
+    (1, 5.0, 1.29, 0, 0),  # the reference left the wall: leave
+    (1, 0.0, 1.20, 0, 0),
+]
+
+
+@pytest.mark.parametrize("before, F, x_r, after, entered", RULES)
+def test_update_mode(before, F, x_r, after, entered):
+    mode, ent = contact.update_mode(np.array([float(before), 0.0]), np.array([F, 0.0]), np.array([x_r, 0.5]), WALL)
+    assert np.asarray(mode).tolist() == [after, 0.0]
+    assert np.asarray(ent).tolist() == [entered, 0.0]
+
+
+def test_y_is_never_constrained():
+    np.testing.assert_array_equal(np.asarray(contact.constrained_axes(np.array([2.0, 3.0]))), [1.0, 0.0])
+    mode, _ = contact.update_mode(np.array([0.0, 0.0]), np.array([5.0, 5.0]), np.array([1.4, 1.4]), WALL)
+    assert np.asarray(mode).tolist() == [1.0, 0.0]
+
+
+def test_rbf_features_and_output_by_value():
+    rng = np.random.default_rng(0)
+    centers = rng.uniform(-2, 2, (7, 3))
+    net = rbf.RBF(centers, np.asarray(1.7))
+    x = np.array([0.3, -0.8, 1.1])
+    phi = np.asarray(rbf.features(net, x))
+    np.testing.assert_allclose(phi, hand_rbf(x, centers, 1.7), rtol=1e-13)
+    assert phi.min() > 1e-3  # all nodes active: a wrong distance cannot hide in underflow
+    W = rng.standard_normal((7, 2))
+    np.testing.assert_allclose(np.asarray(rbf.output(W, phi)), W.T @ phi, rtol=1e-13)
+
+
+def test_diagonal_centers_are_table_1s_grid():
+    c = rbf.diagonal_centers(20, 3, -5.0, 5.0)
+    assert c.shape == (20, 3)
+    np.testing.assert_allclose(c[:, 0], np.linspace(-5, 5, 20))
+    np.testing.assert_array_equal(c[:, 0], c[:, 2])

@@ -1,0 +1,232 @@
+"""ANIC, one control sample (Eqs. 41-71, corrections D4, D5, D7, D8, D13-D15), at fixed states.
+
+Every quantity of ``controller.step`` is compared with a NumPy evaluation of the equations
+(tests/unit/_hand.py for the arm): E*, ẑ1, α, φ_α, ẑ2, the coupling term, u, the robust terms,
+the W1 / W2 updates, the force reference at contact entry and its decay, and each printed
+variant a ``fixes.*`` flag selects. No simulation: these run in milliseconds."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import anic
+from anic import controller as ctrl
+from _hand import boundary_layer, fk, jac, np_tree, rbf, robot_dict
+
+DT = 1e-3
+
+
+@pytest.fixture(scope="module")
+def params():
+    return anic.build(anic.resolve("case1")).controller
+
+
+def _state(p, rng, contact=(0.0, 0.0), started=1.0):
+    W1 = 0.8 * rng.standard_normal((20, 2))
+    W2 = 0.8 * rng.standard_normal((20, 2))
+    return ctrl.ControllerState(W1, W2, np.array(contact), np.array([1.7, 0.0]), np.array([3.0, -2.0]),
+                                np.array([2.0, -1.5]), np.array(started))
+
+
+def _settled(p, s, inputs):
+    """``s`` with s_prev near this sample's K_c1 ẑ1 + Ŵ1ᵀφ1 + F_e, so that φ_α stays inside the centres'
+    range and network 2 is not switched off (its φ2 underflows for |φ_α| of hundreds)."""
+    P = np_tree(p)
+    _, _, o = hand_step(p, s, *inputs)
+    s_val = P["K_c1"] * o["z1"] + o["nn1"] + inputs[6]
+    return s.replace(s_prev=s_val - np.array([0.002, -0.001]))
+
+
+def hand_step(p, s, X_r, dX_r, F_d, q, x2h, x3h, F_e, *, coupling_term=True, w2_sign=True, boundary=True,
+              ref_velocity_contact=True, force_ramp=True, learn=True, robust=True):
+    """The ANIC sample written from the paper's equations (with our corrections where flagged)."""
+    P, S = np_tree(p), np_tree(s)
+    rd = robot_dict(p.robot)
+    X, J = fk(rd, q), jac(rd, q)
+    dXh = J @ x2h
+    x_e = P["wall"]["x_e"]
+    # contact mode (D13): enter on F_e > 0 with x_r >= x_e, leave when x_r < x_e; y never constrained
+    was = S["contact"][0] > 0.5
+    beyond = X_r[0] >= x_e
+    now = beyond if was else (beyond and F_e[0] > 0)
+    contact = np.array([1.0 if now else 0.0, 0.0])
+    entered = now and not was
+    offset = (F_e - F_d if entered else S["f_offset"]) if force_ramp else np.zeros(2)
+    F_ref = F_d + offset
+    E = X_r - X
+    E_star = np.where(contact > 0.5, F_ref - F_e, E)  # Eq. (43)
+    Lam = np.where(contact > 0.5, P["Lambda_contact"], P["Lambda_free"])
+    dX_ref = np.where(contact > 0.5, 0.0, dX_r) if ref_velocity_contact else dX_r
+    z1 = dX_ref - dXh + Lam * E_star  # Eq. (44)
+    centers1, centers2, width = P["net1"]["centers"], P["net2"]["centers"], P["net1"]["width"]
+    phi1 = rbf(np.concatenate([X, dXh, E_star]), centers1, width)
+    nn1 = S["W1"].T @ phi1
+    if not robust:
+        u_c1 = np.zeros(2)
+    elif boundary:
+        u_c1 = boundary_layer(P["rho_c1"], z1, P["eps1"])
+    else:
+        u_c1 = P["rho_c1"] * z1 / np.linalg.norm(z1)  # Eq. (55)
+    s_val = P["K_c1"] * z1 + nn1 + F_e
+    alpha = J.T @ (s_val + u_c1) / P["K_T"]  # Eq. (50)
+    ds = S["ds"] + DT / P["tau_phi"] * ((s_val - S["s_prev"]) / DT - S["ds"]) if S["started"] > 0.5 else np.zeros(2)
+    phi_alpha = J.T @ ds / P["K_T"]  # Eq. (62), filtered difference (D15)
+    z2 = x3h - alpha
+    phi2 = rbf(np.concatenate([q, x2h, X, dXh, E_star, phi_alpha]), centers2, P["net2"]["width"])
+    nn2 = S["W2"].T @ phi2
+    coupling = P["K_T"] * np.linalg.solve(J, z1) if coupling_term else np.linalg.solve(J.T, z1)  # Eq. (64), D5
+    if not robust:
+        u_c2 = np.zeros(2)
+    elif boundary:
+        u_c2 = -boundary_layer(P["rho_c2"], z2, P["eps2"])
+    else:
+        u_c2 = -P["rho_c2"] * z2 / np.linalg.norm(z2)  # Eq. (70)
+    u = coupling - P["K_c2"] * z2 + nn2 + u_c2  # Eq. (64)
+    if learn:
+        dW1 = P["k_W1"] * (np.outer(phi1, z1) - P["delta_W1"] * S["W1"])  # Eq. (56)
+        if w2_sign:  # D4
+            dW2 = -P["k_W2"] * (np.outer(phi2, z2) + P["delta_W2"] * S["W2"])
+        else:  # Eq. (71) as printed
+            dW2 = P["k_W2"] * (np.outer(phi2, z2) - P["delta_W2"] * S["W2"])
+    else:
+        dW1, dW2 = np.zeros_like(S["W1"]), np.zeros_like(S["W2"])
+    new = dict(W1=S["W1"] + DT * dW1, W2=S["W2"] + DT * dW2, contact=contact,
+               f_offset=offset * np.exp(-DT / P["tau_force"]), s_prev=s_val, ds=ds, started=1.0)
+    out = dict(z1=z1, z2=z2, alpha=alpha, contact=contact, F_ref=F_ref, E_star=E_star, nn1=nn1, nn2=nn2,
+               phi_alpha=phi_alpha, u_c1=u_c1, u_c2=u_c2)
+    return new, u, out
+
+
+def _check(p, s, inputs, **flags):
+    new, u, out = ctrl.step(p, s, *inputs, DT)
+    h_new, h_u, h_out = hand_step(p, s, *inputs, **flags)
+    np.testing.assert_allclose(np.asarray(u), h_u, rtol=1e-9, atol=1e-9)
+    for k, v in h_out.items():
+        np.testing.assert_allclose(np.asarray(out[k]), v, rtol=1e-9, atol=1e-12, err_msg=k)
+    got = np_tree(new)
+    for k, v in h_new.items():
+        np.testing.assert_allclose(got[k], v, rtol=1e-9, atol=1e-12, err_msg=k)
+    return h_out
+
+
+def _free_inputs(p, scale=1.0):
+    rd = robot_dict(p.robot)
+    q = np.array([1.2, 0.9])
+    X_r = fk(rd, q) + scale * np.array([0.004, -0.003])
+    return (X_r, scale * np.array([0.05, 0.1]), np.array([50.0, 0.0]), q, scale * np.array([0.3, -0.2]),
+            np.array([1.5, -0.7]), np.zeros(2))
+
+
+def _contact_inputs(p, F_e_x=47.0):
+    """The reference beyond the wall, the tip pressing it."""
+    rd = robot_dict(p.robot)
+    x_e = float(np.asarray(p.wall.x_e))
+    q = np.array([0.35, 0.55])
+    X = fk(rd, q)
+    X_r = np.array([x_e + 0.02, X[1] + 0.003])
+    return (X_r, np.array([0.2, -0.15]), np.array([50.0, 0.0]), q, np.array([0.04, -0.03]), np.array([2.5, -1.2]),
+            np.array([F_e_x, 0.0]))
+
+
+def test_free_space_sample_outside_the_boundary_layer(params):
+    s = _state(params, np.random.default_rng(1))
+    s = _settled(params, s, _free_inputs(params))
+    out = _check(params, s, _free_inputs(params))
+    assert np.linalg.norm(out["z1"]) > float(params.eps1) and np.linalg.norm(out["z2"]) > float(params.eps2)
+    assert np.all(np.abs(out["nn1"]) > 1e-3) and np.all(np.abs(out["nn2"]) > 1e-3)  # the networks contribute
+    assert np.all(np.abs(out["phi_alpha"]) > 1e-3)
+
+
+def test_free_space_sample_inside_the_boundary_layer(params):
+    s = _state(params, np.random.default_rng(2))
+    s = s.replace(s_prev=np.zeros(2), ds=np.zeros(2))
+    inputs = list(_free_inputs(params, scale=0.05))
+    rd = robot_dict(params.robot)
+    q = inputs[3]
+    # pick x̂3 near α so that ||ẑ2|| < ε2: α from the hand model, then offset by 0.3 A
+    _, _, o = hand_step(params, s, *inputs)
+    inputs[5] = inputs[5] - o["z2"] + np.array([0.3, -0.2])
+    out = _check(params, s, tuple(inputs))
+    assert np.linalg.norm(out["z1"]) < float(params.eps1) and np.linalg.norm(out["z2"]) < float(params.eps2)
+    assert fk(rd, q) is not None
+
+
+def test_first_sample_has_no_derivative_estimate(params):
+    s = _state(params, np.random.default_rng(3), started=0.0)
+    out = _check(params, s, _free_inputs(params))
+    assert np.all(out["phi_alpha"] == 0.0)
+
+
+def test_sample_in_contact_uses_the_force_error_and_drops_the_reference_velocity(params):
+    s = _state(params, np.random.default_rng(4), contact=(1.0, 0.0))
+    inputs = _contact_inputs(params)
+    out = _check(params, s, inputs)
+    F_ref = inputs[2] + np.asarray(s.f_offset)
+    assert out["E_star"][0] == pytest.approx(F_ref[0] - inputs[6][0])
+    assert out["contact"][0] == 1.0 and out["contact"][1] == 0.0
+
+
+def test_contact_entry_starts_the_force_reference_at_the_measured_force(params):
+    s = _state(params, np.random.default_rng(5)).replace(f_offset=np.zeros(2))
+    inputs = _contact_inputs(params, F_e_x=12.0)
+    out = _check(params, s, inputs)
+    assert out["contact"][0] == 1.0
+    assert out["F_ref"][0] == pytest.approx(12.0) and out["E_star"][0] == pytest.approx(0.0)
+
+
+def test_force_reference_decays_to_the_desired_force_with_tau_force(params):
+    """F_ref = F_d + (F_e - F_d)|entry exp(-(t - t_entry)/τ_F), τ_F = 0.05 s (D7)."""
+    s = _state(params, np.random.default_rng(6)).replace(f_offset=np.zeros(2))
+    inputs = _contact_inputs(params, F_e_x=10.0)
+    s, _, out = ctrl.step(params, s, *inputs, DT)
+    assert float(out["F_ref"][0]) == pytest.approx(10.0)
+    tau = 0.05
+    assert float(params.tau_force) == tau
+    for k in range(1, 101):
+        s, _, out = ctrl.step(params, s, *inputs, DT)
+        if k in (1, 50, 100):
+            assert float(out["F_ref"][0]) == pytest.approx(50.0 - 40.0 * np.exp(-k * DT / tau), rel=1e-12)
+    assert float(out["F_ref"][0]) == pytest.approx(50.0 - 40.0 * np.exp(-2.0), rel=1e-12)  # 100 samples = 2 τ
+
+
+def test_leaving_the_wall_returns_to_position_tracking(params):
+    s = _state(params, np.random.default_rng(7), contact=(1.0, 0.0))
+    X_r, dX_r, F_d, q, x2h, x3h, F_e = _contact_inputs(params)
+    X_r = X_r.copy()
+    X_r[0] = float(np.asarray(params.wall.x_e)) - 0.01
+    out = _check(params, s, (X_r, dX_r, F_d, q, x2h, x3h, F_e))
+    assert out["contact"][0] == 0.0
+
+
+@pytest.mark.parametrize("flag, hand_flag", [
+    ("coupling_term", "coupling_term"),  # D5: J^-T ẑ1 as printed
+    ("w2_sign", "w2_sign"),  # D4: + k_W2 [φ2 ẑ2^T - δ2 Ŵ2] as printed
+    ("boundary_layer", "boundary"),  # D8: pure ρ z/||z||
+    ("ref_velocity_contact", "ref_velocity_contact"),  # D14: Ẋ_r kept in contact
+    ("force_ramp", "force_ramp"),  # D7: E*_x jumps to F_d - F_e
+    ("learn", "learn"),  # networks frozen (ablation)
+    ("robust", "robust"),  # no u_c1, u_c2 (ablation)
+])
+def test_each_printed_or_ablated_variant(params, flag, hand_flag):
+    p = params.replace(**{flag: False})
+    for j, (contact, inputs) in enumerate((((0.0, 0.0), _free_inputs(params)), ((1.0, 0.0), _contact_inputs(params)),
+                                           ((0.0, 0.0), _contact_inputs(params, F_e_x=12.0)))):
+        s = _settled(p, _state(p, np.random.default_rng(8), contact=contact), inputs)
+        out = _check(p, s, inputs, **{hand_flag: False})
+        assert j > 0 or flag == "learn" or np.all(np.abs(out["nn2"]) > 1e-3)  # network 2 is not switched off
+
+
+def test_pure_sign_robust_term_is_zero_at_zero():
+    assert np.all(np.asarray(ctrl.robust_term(20.0, np.zeros(2), 0.05, False)) == 0.0)
+    np.testing.assert_allclose(np.asarray(ctrl.robust_term(20.0, np.array([3.0, -4.0]), 0.05, False)), [12.0, -16.0])
+    np.testing.assert_allclose(np.asarray(ctrl.robust_term(20.0, np.array([0.003, -0.004]), 0.05, True)), [1.2, -1.6])
+
+
+def test_init_is_zero_weights_free_mode(params):
+    s = ctrl.init(params, 2, 20)
+    assert np.asarray(s.W1).shape == (20, 2) and np.asarray(s.W2).shape == (20, 2)
+    for leaf in (s.W1, s.W2, s.contact, s.f_offset, s.s_prev, s.ds, s.started):
+        assert np.all(np.asarray(leaf) == 0.0)
+    s2 = params.init(2, 20)
+    assert np.asarray(s2.W1).shape == (20, 2)

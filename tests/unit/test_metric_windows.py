@@ -1,0 +1,124 @@
+"""The metrics of ``metrics.json`` on synthetic signals whose every window holds a known error:
+the offline (``metrics.compute``) and the in-loop (``metrics.online_*``) forms against values
+computed by hand, and the windows pinned to docs/metrics.md."""
+
+from __future__ import annotations
+
+import pathlib
+import re
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from anic import metrics
+
+DOCS = pathlib.Path(__file__).resolve().parents[2] / "docs" / "metrics.md"
+DT = 0.05
+LIMIT = 48.0
+
+
+def test_windows_are_those_of_docs_metrics_md():
+    text = DOCS.read_text()
+    assert "samples with the controller in free mode on every axis and t ≥ 2 s" in text
+    assert "samples in contact mode at least 0.5 s after the latest contact entry" in text
+    assert "**observer and actuator**: t ≥ 1 s" in text
+    assert (metrics.FREE_AFTER_S, metrics.CONTACT_SETTLE_S, metrics.OBSERVER_AFTER_S) == (2.0, 0.5, 1.0)
+    for key in metrics.METRICS:
+        assert f"`{key}`" in text or key.rsplit("_", 2)[0] in text, key
+
+
+def synthetic():
+    """6 s at 50 ms. Errors: huge before the windows open, known constants inside them.
+
+    contact (x) on [3.0, 4.5) s and again on [5.0, 5.3) s (too short to settle); free elsewhere."""
+    t = np.round(np.arange(0, 6.0, DT), 10)
+    n = t.size
+    c = (((t >= 3.0) & (t < 4.5)) | ((t >= 5.0) & (t < 5.3))).astype(float)
+    contact = np.stack([c, np.zeros(n)], 1)
+    E = np.where((t < 2.0)[:, None], [5.0, -5.0], [0.003, -0.004])  # free window: |E| = 5 mm
+    E[c > 0.5] = [0.0, 0.002]  # along the wall: y error 2 mm
+    X = np.stack([np.full(n, 1.0), np.full(n, 0.5)], 1)
+    settle = ((t >= 3.5) & (t < 4.5))
+    F_d = np.stack([np.full(n, 50.0), np.zeros(n)], 1)
+    F_e = np.zeros((n, 2))
+    F_e[c > 0.5, 0] = 40.0  # unsettled: 10 N error
+    F_e[settle, 0] = 50.0 - np.where(np.arange(n)[settle] % 2 == 0, 0.3, -0.3)  # settled: ±0.3 N
+    F_e[t == 4.0, 0] = 49.0  # the largest settled error: 1 N
+    late = t >= 1.0
+    dq = np.full((n, 2), 0.5)
+    dq_hat = dq - np.where(late[:, None], [0.03, 0.04], [7.0, 7.0])  # |e| = 0.05 rad/s after 1 s
+    i = np.full((n, 2), 2.0)
+    i_hat = i - np.where(late[:, None], [0.6, 0.8], [9.0, 9.0])  # |e| = 1 A after 1 s
+    u = np.tile([10.0, -20.0], (n, 1))
+    u[t == 0.5] = [900.0, -900.0]  # before the window: neither the max nor a counted step
+    u[t == 2.5] = [LIMIT, 3.0]  # one saturated sample, a step of 38 V there and back
+    i_act = i.copy()
+    i_act[t == 0.5] = [80.0, 0.0]  # before the window: not the max
+    i_act[t == 2.0] = [-6.0, 2.0]
+    i_hat[t == 2.0] = i_act[t == 2.0] - [0.6, 0.8]
+    nn1 = np.full((n, 2), 0.1)
+    nn1[3] = [-0.7, 0.0]
+    nn2 = np.full((n, 2), -0.2)
+    return dict(t=t, q=np.zeros((n, 2)), X_r=X + E, X=X, contact=contact, F_d=F_d, F_e=F_e, dq=dq, dq_hat=dq_hat,
+                i=i_act, i_hat=i_hat, u=u, nn1=nn1, nn2=nn2)
+
+
+def expected():
+    n_late = int(np.sum(np.round(np.arange(0, 6.0, DT), 10) >= 1.0))
+    return {
+        "rms_pos_err_free_m": 0.005, "rms_pos_err_x_free_m": 0.003, "rms_pos_err_y_free_m": 0.004,
+        "rms_force_err_contact_N": np.sqrt((19 * 0.09 + 1.0) / 20), "max_abs_force_err_contact_N": 1.0,
+        "rms_y_err_contact_m": 0.002, "peak_contact_force_N": 50.3, "contact_time_s": 36 * DT, "contact_entries": 2,
+        "rms_vel_obs_err_rad_s": 0.05, "rms_current_obs_err_A": 1.0, "max_abs_voltage_V": LIMIT, "max_abs_current_A": 6.0,
+        "rms_voltage_step_V": np.sqrt(2 * (38.0**2 + 23.0**2) / n_late), "saturated_fraction": 1 / n_late,
+        "max_abs_nn1_N": 0.7, "max_abs_nn2_V": 0.2,
+    }
+
+
+def test_offline_metrics_on_synthetic_signals():
+    got = metrics.compute(synthetic(), voltage_limit=LIMIT)
+    for k, v in expected().items():
+        assert got[k] == pytest.approx(v, rel=1e-9), k
+    assert got["diverged"] is False and got["diverged_at_s"] is None
+    assert metrics.compute(synthetic())["saturated_fraction"] == 0.0  # no limit: never saturated
+
+
+def _online(sig, limit):
+    n = sig["t"].shape[0]
+    recs = {k: jnp.asarray(v) for k, v in sig.items() if k != "t"}
+    valid = jnp.asarray(np.isfinite(sig["q"]).all(axis=1))
+
+    def body(acc, x):
+        rec, t, ok = x
+        return metrics.online_update(acc, rec, t, ok, limit), None
+
+    acc, _ = jax.lax.scan(body, metrics.online_init(2), (recs, jnp.asarray(sig["t"]), valid), length=n)
+    return {k: float(v) for k, v in metrics.online_finalize(acc, DT).items()}
+
+
+def test_online_metrics_on_synthetic_signals():
+    got = _online(synthetic(), LIMIT)
+    for k, v in expected().items():
+        assert got[k] == pytest.approx(v, rel=1e-9), k
+    assert _online(synthetic(), 0.0)["saturated_fraction"] == 0.0
+
+
+def test_samples_after_a_divergence_are_left_out_and_empty_windows_are_none():
+    sig = synthetic()
+    t = sig["t"]
+    bad = t >= 1.5  # diverged before the free-space and contact windows open
+    for k in ("q", "X", "F_e", "u", "dq", "dq_hat", "i", "i_hat", "nn1", "nn2"):
+        sig[k] = np.where(bad[:, None], np.nan, sig[k])
+    sig["q"] = np.where(bad[:, None], np.nan, 0.0)
+    got = metrics.compute(sig, diverged=True, diverged_at_s=1.5)
+    assert got["rms_pos_err_free_m"] is None and got["rms_force_err_contact_N"] is None
+    assert got["contact_time_s"] == 0.0 and got["diverged"] is True and got["diverged_at_s"] == 1.5
+    assert got["rms_vel_obs_err_rad_s"] == pytest.approx(0.05)  # 1.0 <= t < 1.5 only
+    # in the loop the states are held after a divergence (finite records, flagged invalid)
+    held = {k: (np.where(bad[:, None], 1e6, v) if k not in ("t", "q") else v) for k, v in sig.items()}
+    on = _online(held, 0.0)
+    assert np.isnan(on["rms_pos_err_free_m"]) and np.isnan(on["rms_force_err_contact_N"])
+    assert on["rms_vel_obs_err_rad_s"] == pytest.approx(0.05)
+    assert on["contact_time_s"] == 0.0
