@@ -222,3 +222,44 @@ def test_run_divergence_exits_3(tmp_path):
     assert "DIVERGED" in err and "Traceback" not in err
     m = json.loads((out / "metrics.json").read_text())
     assert m["diverged"] is True and m["diverged_at_s"] == 0.0
+
+
+# --------------------------------------------------------------------------- --out and the study commands' exit status
+
+
+@pytest.mark.parametrize("argv", [
+    ["run", "case1", "--set", "simulation.duration=2.0", "--no-figures"],
+    ["compare", "case1", "--only", "anic", "--set", "simulation.duration=2.0", "--no-figures"],
+    ["montecarlo", "case1", "--runs", "2", "--batch", "2", "--devices", "1", "--set", "simulation.duration=2.0", "--no-figures"],
+])
+def test_out_naming_an_existing_file_is_one_line_exit_2(argv, tmp_path):
+    f = tmp_path / "taken"
+    f.write_text("not a directory\n")
+    rc, out, err = _call([*argv, "--out", str(f)])
+    lines = err.strip().splitlines()
+    assert rc == 2 and out == "" and len(lines) == 1, err
+    assert lines[0].startswith("anic: error: `--out`") and "exists and is not a directory" in lines[0]
+    assert f.read_text() == "not a directory\n" and sorted(p.name for p in tmp_path.iterdir()) == ["taken"]
+
+
+def test_compare_exits_0_when_some_entries_diverge(tmp_path):
+    """A comparison is a result even when an entry diverges (the ANIC with the HGO does, at t = 0.52 s):
+    exit 0, the count on stderr, the diverged column in the table (documented in the CLI's help)."""
+    out = tmp_path / "cmp"
+    rc, _, err = _call(["compare", "case1", "--only", "anic,anic_hgo", "--set", "simulation.duration=2.0",
+                        "--no-figures", "--out", str(out)])
+    assert rc == 0, err
+    assert "1 of 2 entries diverged" in err
+    m = {name: json.loads((out / name / "metrics.json").read_text()) for name in ("anic", "anic_hgo")}
+    assert m["anic"]["diverged"] is False and m["anic_hgo"]["diverged"] is True
+
+
+def test_montecarlo_exits_0_when_some_runs_diverge(tmp_path):
+    """A study whose runs partly diverge still completes: exit 0, the divergences in summary.json."""
+    out = tmp_path / "mc"
+    rc, _, err = _call(["montecarlo", "case1", "--runs", "4", "--batch", "2", "--devices", "1", "--set", "simulation.duration=2.0",
+                        "--set", "montecarlo.perturb=[]", "--perturb", "simulation.max_state=uniform(1, 3000)",
+                        "--no-figures", "--out", str(out)])
+    assert rc == 0, err
+    s = json.loads((out / "summary.json").read_text())
+    assert 0 < s["status"]["diverged"] < 4, s["status"]

@@ -10,6 +10,8 @@ import pytest
 from anic.cli import main
 from anic.compare import ENTRIES, compare
 
+pytestmark = pytest.mark.slow  # every entry of compare, twice
+
 SHORT = {"simulation.duration": 10.0}  # one contact phase, t = 3.7 ... 6.8 s
 
 

@@ -55,6 +55,27 @@ def reference(tmp_path_factory):
     return out, summary
 
 
+#: the same study in free space (the wall out of reach): no contact switching, so differently
+#: compiled programs (noise path, two devices) must agree to rounding, not to a chaotic 1e-3
+FREE = {"environment.x_e": 5.0}
+
+
+@pytest.fixture(scope="module")
+def free_reference(tmp_path_factory):
+    out = tmp_path_factory.mktemp("mc") / "free"
+    _study(out, overrides=FREE)
+    return out
+
+
+def _agree(a, b, rel):
+    """Rows a and b hold the same draws and statuses and metrics equal to ``rel``."""
+    assert len(a) == len(b)
+    for ra, rb in zip(a, b):
+        assert {k: ra[k] for k in PARAMS} == {k: rb[k] for k in PARAMS} and ra["status"] == rb["status"]
+        for k in ONLINE_KEYS:
+            assert rb[k] == pytest.approx(ra[k], rel=rel, abs=1e-15, nan_ok=True), k
+
+
 # --------------------------------------------------------------------------- specs and draws
 
 
@@ -213,17 +234,15 @@ def test_invalid_samples_are_recorded_not_resampled(reference, tmp_path):
     assert all(r["status"] == "invalid" and "`actuator.voltage_limit`" in r["error"] for r in rows)
 
 
-def test_perturbed_noise_key_forces_the_flag_on_without_changing_results(reference, tmp_path):
-    ref, _ = reference
+def test_perturbed_noise_key_forces_the_flag_on_without_changing_results(free_reference, tmp_path):
     # base std 0: a relative error keeps it 0, but the noise flag is forced on for every run;
-    # noise of std 0 adds exactly 0, so every metric equals the reference's (to rounding: the program
-    # with the noise path is compiled, so fused and contracted, differently; contact amplifies that)
-    _study(tmp_path / "n", perturb=[*PERTURB, "sensors.force_noise_std*=uniform(-0.5, 0.5)"])
-    a, b = mc.read_rows(ref), mc.read_rows(tmp_path / "n")
-    for ra, rb in zip(a, b):
-        assert rb["sensors.force_noise_std"] == 0.0
-        for k in ONLINE_KEYS:
-            assert ra[k] == pytest.approx(rb[k], rel=1e-4, abs=1e-12, nan_ok=True), k
+    # noise of std 0 adds exactly 0, so every metric equals the reference's, to rounding (the program
+    # with the noise path is compiled, so fused and contracted, differently). In free space, where
+    # nothing amplifies rounding, that is 1e-9.
+    _study(tmp_path / "n", perturb=[*PERTURB, "sensors.force_noise_std*=uniform(-0.5, 0.5)"], overrides=FREE)
+    a, b = mc.read_rows(free_reference), mc.read_rows(tmp_path / "n")
+    assert all(rb["sensors.force_noise_std"] == 0.0 for rb in b)
+    _agree(a, b, rel=1e-9)
     base = resolve("case1", SCENARIO)
     study = {"base": base, "perturb": ["sensors.force_noise_std=uniform(0, 0.5)"], "seed": 0, "runs": 1, "chunk": 1,
              "batch": 1, "vary_sensor_seed": False}
@@ -296,6 +315,7 @@ def test_resume_skips_finished_chunks_and_refuses_another_study(reference, tmp_p
         _study(tmp_path / "x")
 
 
+@pytest.mark.slow
 def test_sigkill_mid_study_then_resume_equals_uninterrupted(tmp_path):
     """A real ``kill -9`` of ``python -m anic.cli montecarlo`` after its first chunk file appears."""
     runs, chunk = 40, 2
@@ -328,6 +348,7 @@ def test_sigkill_mid_study_then_resume_equals_uninterrupted(tmp_path):
     assert _csv(out) == _csv(tmp_path / "u")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("processes", [False, True], ids=["thread-worker", "process-worker"])
 def test_dask_local_cluster_gives_the_in_process_rows(reference, tmp_path, processes):
     """Chunks as tasks on a loopback-only LocalCluster (TCP on 127.0.0.1; the task and its rows are
@@ -347,25 +368,23 @@ def test_dask_local_cluster_gives_the_in_process_rows(reference, tmp_path, proce
         assert e.value.key == "--scheduler" and "cannot connect" in str(e.value)
 
 
-def test_two_host_devices(reference, tmp_path):
+@pytest.mark.slow
+def test_two_host_devices(free_reference, tmp_path):
     """``--devices 2`` (XLA_FLAGS=--xla_force_host_platform_device_count=2, set by the command): two groups
     of W lanes per call, one per device. Chunking still changes nothing; the draws are those of one
-    device, and the metrics agree with it up to rounding (the sharded program rounds differently in
-    rare lanes, which is why the device count is part of the study definition)."""
-    ref, _ = reference
+    device, and the metrics agree with it to rounding (the sharded program rounds differently in
+    rare lanes, which is why the device count is part of the study definition; in free space
+    nothing amplifies that, so 1e-9)."""
     env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"} | {"ANIC_CACHE_DIR": str(tmp_path / "cache")}
+    sets = [*SETS, *[f"--set={k}={v}" for k, v in FREE.items()]]
     for chunk in (4, 2):
         argv = [sys.executable, "-m", "anic.cli", "montecarlo", "case1", "--runs", "6", "--chunk", str(chunk), "--batch", str(W),
-                "--devices", "2", "--out", str(tmp_path / f"dev{chunk}"), "--no-figures", *SETS, *[f"--perturb={p}" for p in PERTURB]]
+                "--devices", "2", "--out", str(tmp_path / f"dev{chunk}"), "--no-figures", *sets, *[f"--perturb={p}" for p in PERTURB]]
         r = subprocess.run(argv, env=env, capture_output=True, text=True, timeout=300)
         assert r.returncode == 0, r.stderr
         assert "2 devices" in r.stderr
     assert _csv(tmp_path / "dev4") == _csv(tmp_path / "dev2")
-    a, b = mc.read_rows(ref), mc.read_rows(tmp_path / "dev4")
-    for ra, rb in zip(a, b):
-        assert {k: ra[k] for k in PARAMS} == {k: rb[k] for k in PARAMS} and ra["status"] == rb["status"]
-        for k in ONLINE_KEYS:
-            assert rb[k] == pytest.approx(ra[k], rel=1e-3, abs=1e-9), k
+    _agree(mc.read_rows(free_reference), mc.read_rows(tmp_path / "dev4"), rel=1e-9)
     with pytest.raises(ConfigError) as e:  # this process has one CPU device
         _study(tmp_path / "dev1", devices=2)
     assert e.value.key == "--devices" and "xla_force_host_platform_device_count=2" in str(e.value)

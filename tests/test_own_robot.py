@@ -44,6 +44,7 @@ def case1():
     return cfg, anic.build(cfg)
 
 
+@pytest.mark.slow
 def test_an_arm_of_uniform_rods_runs_the_paper_scheme(case1):
     """3 kg rods (nominal) against 3.6 / 3.3 kg (actual): the corrected scheme with the paper's gains
     tracks the circle and regulates the force on an arm whose dynamics differ from the paper's."""

@@ -86,3 +86,15 @@ def test_same_scenario_and_seed_give_bit_identical_outputs():
         assert np.array_equal(a.weights[k], b.weights[k]), k
     c = anic.run("case1", {**ov, "sensors.seed": 4})
     assert not np.array_equal(a.signals["F_meas"], c.signals["F_meas"])
+
+
+def test_current_limit_is_simulated_and_effective():
+    """``actuator.current_limit``: the drive stops |I| growing past I_max (inside the plant's RHS, so
+    RK4 may overshoot by one step's worth, here < 1 %); without it the same run draws far more."""
+    free = cached_run("case1", {"simulation.duration": 2.0}).signals
+    lim = cached_run("case1", {"simulation.duration": 2.0, "actuator.current_limit": 4.0})
+    assert np.max(np.abs(free["i"])) > 8.0  # the limit is binding in this run
+    i = lim.signals["i"]
+    assert np.max(np.abs(i)) <= 4.0 * 1.01
+    assert np.mean(np.abs(i) >= 4.0 * 0.999) > 0.01  # and it is reached, not avoided
+    assert not lim.metrics["diverged"]

@@ -7,6 +7,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 
 SCRIPT = """
 import os, sys, numpy as np, anic
@@ -24,6 +25,7 @@ def _run(tmp_path, name, **env):
     return np.load(out)
 
 
+@pytest.mark.slow
 def test_the_scheduler_flag_is_set_at_import_and_changes_no_value(tmp_path):
     import jax
 

@@ -7,7 +7,9 @@
                     [--devices D] [--scheduler ADDRESS] [--set KEY=VALUE]... [--no-figures]
     anic presets
 
-Exit status: 0 success, 2 bad input (one line naming the key), 3 the run diverged.
+Exit status: 0 success, 2 bad input (one line naming the key), 3 the run diverged (``run``).
+``compare`` and ``montecarlo`` exit 0 once they complete, also when some entries or runs diverged:
+for them a divergence is a result, counted on stderr and in comparison.md / summary.json.
 """
 
 from __future__ import annotations

@@ -151,6 +151,15 @@ def write_table(results: dict[str, RunResult], out: str | Path, source: str = ""
     (out / "comparison.json").write_text(json.dumps({n: r.metrics for n, r in results.items()}, indent=1) + "\n")
 
 
+#: The overlay figures: (file name, y label, the plotted series of a run's signals, y scale).
+OVERLAYS = [
+    ("overlay_task_error.png", "task-space position error |X_r - X| (m)", lambda s: np.linalg.norm(s["X_r"] - s["X"], axis=1), "log"),
+    ("overlay_contact_force.png", "contact force F_e,x (N)", lambda s: s["F_e"][:, 0], "linear"),
+    ("overlay_voltage.png", "voltage |u| (V)", lambda s: np.linalg.norm(s["u"], axis=1), "log"),
+    ("overlay_observer_error.png", "velocity-estimate error |q̇ - x̂2| (rad/s)", lambda s: np.linalg.norm(s["dq"] - s["dq_hat"], axis=1), "log"),
+]
+
+
 def overlay_figures(results: dict[str, RunResult], out: Path, cfg: dict[str, Any]) -> list[Path]:
     """One figure per quantity (task-space error, contact force, voltage, observer error), a line per entry."""
     import matplotlib
@@ -162,14 +171,8 @@ def overlay_figures(results: dict[str, RunResult], out: Path, cfg: dict[str, Any
 
     out = Path(out) / "figures"
     out.mkdir(parents=True, exist_ok=True)
-    quantities = [
-        ("overlay_task_error.png", "task-space position error |X_r - X| (m)", lambda s: np.linalg.norm(s["X_r"] - s["X"], axis=1), "log"),
-        ("overlay_contact_force.png", "contact force F_e,x (N)", lambda s: s["F_e"][:, 0], "linear"),
-        ("overlay_voltage.png", "voltage |u| (V)", lambda s: np.linalg.norm(s["u"], axis=1), "log"),
-        ("overlay_observer_error.png", "velocity-estimate error |q̇ - x̂2| (rad/s)", lambda s: np.linalg.norm(s["dq"] - s["dq_hat"], axis=1), "log"),
-    ]
     paths = []
-    for fname, label, f, scale in quantities:
+    for fname, label, f, scale in OVERLAYS:
         fig, ax = plt.subplots(figsize=(10, 5))
         for i, (name, r) in enumerate(results.items()):
             s = r.signals

@@ -216,7 +216,7 @@ SCHEMA: dict[str, Field] = {
 
 
 def _check_perturb(specs: list[str]) -> str | None:
-    from .montecarlo import parse_spec  # lazily: montecarlo imports this module
+    from .perturb import parse_spec  # lazily: perturb imports this module
 
     for text in specs:
         try:

@@ -30,7 +30,7 @@ import jax.numpy as jnp
 from ._pytree import pytree, static
 from .contact import Wall, update_mode
 from .rbf import RBF, features, output
-from .robots.base import inv
+from .robots.base import inv, norm
 
 
 @pytree
@@ -88,7 +88,7 @@ def init(p: ControllerParams, n: int, n_nodes: int) -> ControllerState:
 
 def robust_term(rho, z, eps, boundary_layer: bool):
     """ρ z/‖z‖ (Eqs. 55, 70; 0 at z = 0) or, with a boundary layer, ρ z/max(‖z‖, ε)."""
-    nz = jnp.linalg.norm(z)
+    nz = norm(z)
     if boundary_layer:
         return rho * z / jnp.maximum(nz, eps)
     return jnp.where(nz > 0, rho * z / jnp.where(nz > 0, nz, 1.0), 0.0)

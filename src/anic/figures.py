@@ -36,7 +36,7 @@ from matplotlib.figure import Figure  # noqa: E402
 
 from .config import variant_name  # noqa: E402
 
-__all__ = ["make_figures", "FIGURE_NAMES", "variant_name", "divergence_time", "decimate"]
+__all__ = ["make_figures", "build_figures", "FIGURE_NAMES", "variant_name", "divergence_time", "decimate"]
 
 #: File-name stems of the seven figures, in the paper's order.
 FIGURE_NAMES: tuple[str, ...] = (
@@ -236,7 +236,7 @@ def _fig_force(sig, ctx):
     _shade(a, spans, label="contact (x)")
     _shade(b, spans)
     _line(a, t, sig["F_d"][:, 0], color=_C_DES, lw=1.6, label="desired $F_d$")
-    _line(a, t, sig["F_e"][:, 0], color=_C_ACT, lw=0.9, label="measured $F_e$")
+    _line(a, t, sig["F_e"][:, 0], color=_C_ACT, lw=0.9, label="contact force $F_e$")
     _line(a, t, sig["F_ref"][:, 0], color=_C_REF, lw=0.7, ls="--", label="controller $F_{ref}$")
     a.set_ylabel("$F_x$ (N)")
     a.set_title("(a) force on the end-effector in the x direction", fontsize=10)
@@ -301,17 +301,10 @@ def _fig_weights(weights, ctx, t_sig):
 # --------------------------------------------------------------------------- public
 
 
-def make_figures(sig: dict, weights: dict, cfg: dict, out_dir, *, case: str = "case1",
-                 first_figure: int = 1, fmt: str = "png", dpi: int = 110) -> list[pathlib.Path]:
-    """Write the paper's seven figures of one run into ``out_dir`` and return their paths.
-
-    ``sig`` and ``weights`` are the first two results of :func:`anic.engine.simulate`
-    (JAX or NumPy arrays), ``cfg`` the resolved scenario. Files are named
-    ``fig{NN}_{name}.{fmt}`` with NN = ``first_figure`` ... ``first_figure + 6`` (the
-    paper's figure numbers: Case 1 -> 1-7, Case 2 -> 8-14, Case 3 -> 15-21).
-    """
-    out = pathlib.Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+def build_figures(sig: dict, weights: dict, cfg: dict, *, case: str = "case1", first_figure: int = 1):
+    """The paper's seven figures of one run as open matplotlib figures: a list of
+    ``(file stem, Figure)`` with stems ``fig{NN}_{name}``. :func:`make_figures` saves and closes
+    them; the tests read the plotted data back from their artists. The caller closes them."""
     sig = {k: np.asarray(v, dtype=float) for k, v in sig.items()}
     weights = {k: np.asarray(v, dtype=float) for k, v in weights.items()}
     t_div = divergence_time(sig)
@@ -331,16 +324,38 @@ def make_figures(sig: dict, weights: dict, cfg: dict, out_dir, *, case: str = "c
         lambda: _fig_workspace(sig, ctx),
         lambda: _fig_weights(weights, ctx, sig["t"]),
     )
-    paths = []
-    for k, (name, build) in enumerate(zip(FIGURE_NAMES, builders)):
-        num = first_figure + k
-        before = set(plt.get_fignums())
-        try:
+    figs = []
+    before = set(plt.get_fignums())
+    try:
+        for k, (name, build) in enumerate(zip(FIGURE_NAMES, builders)):
+            num = first_figure + k
             fig, what = build()
-        except BaseException:
-            for n in set(plt.get_fignums()) - before:  # no half-built figure left open
-                plt.close(n)
-            raise
-        _suptitle(fig, num, what, case, variant, t_div)
-        paths.append(_save(fig, out / f"fig{num:02d}_{name}.{fmt}", dpi))
+            _suptitle(fig, num, what, case, variant, t_div)
+            figs.append((f"fig{num:02d}_{name}", fig))
+    except BaseException:
+        for n in set(plt.get_fignums()) - before:  # no half-built figure left open
+            plt.close(n)
+        raise
+    return figs
+
+
+def make_figures(sig: dict, weights: dict, cfg: dict, out_dir, *, case: str = "case1",
+                 first_figure: int = 1, fmt: str = "png", dpi: int = 110) -> list[pathlib.Path]:
+    """Write the paper's seven figures of one run into ``out_dir`` and return their paths.
+
+    ``sig`` and ``weights`` are the first two results of :func:`anic.engine.simulate`
+    (JAX or NumPy arrays), ``cfg`` the resolved scenario. Files are named
+    ``fig{NN}_{name}.{fmt}`` with NN = ``first_figure`` ... ``first_figure + 6`` (the
+    paper's figure numbers: Case 1 -> 1-7, Case 2 -> 8-14, Case 3 -> 15-21).
+    """
+    out = pathlib.Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    figs = build_figures(sig, weights, cfg, case=case, first_figure=first_figure)
+    paths = []
+    try:
+        for stem, fig in figs:
+            paths.append(_save(fig, out / f"{stem}.{fmt}", dpi))
+    finally:
+        for _, fig in figs:
+            plt.close(fig)
     return paths

@@ -34,7 +34,7 @@ import jax.numpy as jnp
 from ._pytree import pytree, static
 from .motor import MotorParams
 from .rbf import RBF, features, output
-from .robots.base import inv
+from .robots.base import inv, norm
 
 
 @pytree
@@ -112,10 +112,10 @@ def rates(p: ObserverParams, s: ObserverState, q, u, F_e):
         dW = jnp.zeros_like(s.W)
     elif p.update_law:
         e = jnp.concatenate([jnp.zeros(2 * n), inj3])
-        dW = p.k_W * (jnp.outer(phi, e) - p.gamma * jnp.linalg.norm(y_err) * s.W)
+        dW = p.k_W * (jnp.outer(phi, e) - p.gamma * norm(y_err) * s.W)
     else:
         e = jnp.concatenate([y_err, jnp.zeros(2 * n)])  # ỹ^T C
-        dW = p.k_W * (jnp.outer(phi, e) + p.gamma * jnp.linalg.norm(y_err) * s.W)
+        dW = p.k_W * (jnp.outer(phi, e) + p.gamma * norm(y_err) * s.W)
     return ObserverState(d1, d2, d3, dW), h
 
 

@@ -20,7 +20,7 @@ from ._pytree import pytree
 from .contact import Wall, wall_force
 from .motor import MotorParams, current_rate, torque
 from .robots.base import forward_dynamics, potential_energy
-from .sensors import ActuatorParams, limit_current_rate
+from .sensors import ActuatorParams, clamp_current, limit_current_rate
 
 
 @pytree
@@ -86,7 +86,12 @@ def _axpy(a, x: PlantState, y: PlantState) -> PlantState:
 
 
 def rk4_step(p: PlantParams, t, x: PlantState, u, dt, substeps: int = 1) -> PlantState:
-    """Advance the plant by dt with u held constant (ZOH), ``substeps`` classic RK4 steps."""
+    """Advance the plant by dt with u held constant (ZOH), ``substeps`` classic RK4 steps.
+
+    With a current limit (``p.actuator``), the current is also held within ±I_max at the end of
+    each step: the rate rule of :func:`anic.sensors.limit_current_rate` alone acts on the stages,
+    and a step that starts below the limit would overshoot it on a fast transient (16 A against a
+    4 A limit at the first sample of Case 1, where di/dt ≈ 3·10⁴ A/s)."""
     h = dt / substeps
     for k in range(substeps):
         tk = t + k * h
@@ -97,7 +102,7 @@ def rk4_step(p: PlantParams, t, x: PlantState, u, dt, substeps: int = 1) -> Plan
         x = PlantState(
             x.q + h / 6 * (k1.q + 2 * k2.q + 2 * k3.q + k4.q),
             x.dq + h / 6 * (k1.dq + 2 * k2.dq + 2 * k3.dq + k4.dq),
-            x.i + h / 6 * (k1.i + 2 * k2.i + 2 * k3.i + k4.i),
+            clamp_current(p.actuator, x.i + h / 6 * (k1.i + 2 * k2.i + 2 * k3.i + k4.i)),
         )
     return x
 

@@ -11,7 +11,8 @@ drawn from ``fold_in(PRNGKey(seed), k)``: the same seed gives the same noise, wh
 before or beside it.
 
 Actuators: the voltage is clipped to ±V_max; a current limit stops the armature current from
-growing beyond ±I_max (the drive cuts the voltage back; applied inside the plant's RHS); a delay
+growing beyond ±I_max (the drive cuts the voltage back; in the plant's RHS, dI/dt = 0 at the limit,
+and the current is held within ±I_max at the end of every integration step); a delay
 of d samples applies at t_k the voltage computed at t_(k-d) (zero before the first).
 """
 
@@ -85,6 +86,13 @@ def measure(p: SensorParams, F_filt, k, q, F_e, dt):
 def saturate(p: ActuatorParams, u):
     """Voltage limit ±V_max (no-op when off)."""
     return jnp.clip(u, -p.voltage_limit, p.voltage_limit) if p.limit_voltage else u
+
+
+def clamp_current(p: ActuatorParams | None, i):
+    """The current held within ±I_max (the drive's limiter; identity without a limit)."""
+    if p is None or not p.limit_current:
+        return i
+    return jnp.clip(i, -p.current_limit, p.current_limit)
 
 
 def limit_current_rate(p: ActuatorParams, i, di):

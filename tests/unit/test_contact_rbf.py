@@ -19,6 +19,7 @@ def test_wall_force_is_a_spring_along_x_beyond_the_wall(x, F):
 # (mode before, F_e[0], x_r[0]) -> (mode after, entered)
 RULES = [
     (0, 5.0, 1.35, 1, 1),  # free, pressing, reference beyond the wall: enter
+    (0, 0.2, 1.35, 1, 1),  # any positive force
     (0, 0.0, 1.35, 0, 0),  # no force measured yet: stay free (F_e > 0 is required)
     (0, -1.0, 1.35, 0, 0),
     (0, 5.0, 1.30, 1, 1),  # x_r = x_e counts as beyond (>=)

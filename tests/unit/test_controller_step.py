@@ -230,3 +230,27 @@ def test_init_is_zero_weights_free_mode(params):
         assert np.all(np.asarray(leaf) == 0.0)
     s2 = params.init(2, 20)
     assert np.asarray(s2.W1).shape == (20, 2)
+
+
+def test_hand_built_params_default_to_the_corrected_scheme():
+    """A ControllerParams / ObserverParams made without the flags is the corrected, learning,
+    robust scheme (what ``build`` makes with the default ``fixes.*``)."""
+    import dataclasses
+
+    from anic import observer as obs
+
+    c = {f.name: f.default for f in dataclasses.fields(ctrl.ControllerParams) if f.metadata.get("static")}
+    assert c == dict(w2_sign=True, coupling_term=True, ref_velocity_contact=True, force_ramp=True, boundary_layer=True,
+                     learn=True, robust=True)
+    o = {f.name: f.default for f in dataclasses.fields(obs.ObserverParams) if f.metadata.get("static")}
+    assert o == dict(motor_model=True, update_law=True, learn=True, scaled_inputs=False)
+
+
+def test_robust_terms_have_finite_gradients_at_zero():
+    """The engine is differentiated (tuning): the pure-sign term's z = 0 branch must not put a NaN
+    into the gradient (0/0 in the unselected branch of a where would)."""
+    import jax
+
+    for bl in (False, True):
+        g = jax.jacobian(lambda z: ctrl.robust_term(20.0, z, 0.05, bl))(np.zeros(2))
+        assert np.all(np.isfinite(np.asarray(g))), bl

@@ -92,6 +92,8 @@ def _online(sig, limit):
 
     def body(acc, x):
         rec, t, ok = x
+        if limit is None:
+            return metrics.online_update(acc, rec, t, ok), None
         return metrics.online_update(acc, rec, t, ok, limit), None
 
     acc, _ = jax.lax.scan(body, metrics.online_init(2), (recs, jnp.asarray(sig["t"]), valid), length=n)
@@ -103,6 +105,20 @@ def test_online_metrics_on_synthetic_signals():
     for k, v in expected().items():
         assert got[k] == pytest.approx(v, rel=1e-9), k
     assert _online(synthetic(), 0.0)["saturated_fraction"] == 0.0
+    assert _online(synthetic(), None)["saturated_fraction"] == 0.0  # online_update's default: no limit
+    # a limit of 1 V (every |u| >= 1 V after 1 s): both forms count every late sample
+    assert _online(synthetic(), 1.0)["saturated_fraction"] == metrics.compute(synthetic(), voltage_limit=1.0)["saturated_fraction"] == 1.0
+
+
+def test_a_run_shorter_than_every_window():
+    sig = {k: v[:16] for k, v in synthetic().items()}  # 0.8 s: no free, contact or late window
+    off, on = metrics.compute(sig, voltage_limit=LIMIT), _online(sig, LIMIT)
+    for k in metrics.ONLINE_KEYS:
+        if k in ("saturated_fraction", "contact_time_s", "contact_entries", "peak_contact_force_N", "max_abs_nn1_N", "max_abs_nn2_V"):
+            continue
+        assert off[k] is None and np.isnan(on[k]), k
+    assert off["saturated_fraction"] == on["saturated_fraction"] == 0.0
+    assert off["contact_time_s"] == on["contact_time_s"] == 0.0 and off["contact_entries"] == on["contact_entries"] == 0
 
 
 def test_samples_after_a_divergence_are_left_out_and_empty_windows_are_none():
@@ -120,5 +136,6 @@ def test_samples_after_a_divergence_are_left_out_and_empty_windows_are_none():
     held = {k: (np.where(bad[:, None], 1e6, v) if k not in ("t", "q") else v) for k, v in sig.items()}
     on = _online(held, 0.0)
     assert np.isnan(on["rms_pos_err_free_m"]) and np.isnan(on["rms_force_err_contact_N"])
+    assert got["max_abs_force_err_contact_N"] is None and np.isnan(on["max_abs_force_err_contact_N"])
     assert on["rms_vel_obs_err_rad_s"] == pytest.approx(0.05)
     assert on["contact_time_s"] == 0.0

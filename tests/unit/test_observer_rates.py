@@ -112,3 +112,16 @@ def test_init_starts_at_the_measured_position_with_zero_velocity_current_and_wei
 def test_error_polynomial_of_the_corrected_gains_is_a_triple_pole_at_minus_40(params):
     """Per joint the output-error dynamics are s³ + g1 s² + g2 s + g3 (D1): (s + 40)³."""
     np.testing.assert_allclose(np.asarray(params.gains), [3 * 40, 3 * 40**2, 40**3])
+
+
+def test_weight_law_has_a_finite_gradient_where_the_output_error_vanishes(params):
+    """At the first sample x̂1 = q exactly (ỹ = 0): the leakage's ||ỹ|| must not make the gradient NaN."""
+    import jax
+    import jax.numpy as jnp
+
+    q = jnp.array([1.0, 0.5])
+    s = obs.init(params, q, 20).replace(W=jnp.ones((20, 6)))
+    for up in (True, False):
+        p = params.replace(update_law=up)
+        g = jax.grad(lambda x1: jnp.sum(obs.rates(p, s.replace(x1=x1), q, jnp.zeros(2), jnp.zeros(2))[0].W))(q)
+        assert np.all(np.isfinite(np.asarray(g))), up

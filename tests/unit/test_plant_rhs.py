@@ -108,9 +108,12 @@ def _hand_rk4(p, t, x, u, dt, substeps, i_max=None):
     return q, dq, i
 
 
-@pytest.mark.parametrize("substeps", [1, 3])
+@pytest.mark.parametrize("substeps", [None, 1, 3])
 def test_rk4_step_equals_the_classic_scheme(plant, substeps):
-    x = plant_mod.rk4_step(plant, T, plant_mod.PlantState(Q, DQ, I), U, 1e-3, substeps)
+    if substeps is None:  # the default: one step per control period
+        x, substeps = plant_mod.rk4_step(plant, T, plant_mod.PlantState(Q, DQ, I), U, 1e-3), 1
+    else:
+        x = plant_mod.rk4_step(plant, T, plant_mod.PlantState(Q, DQ, I), U, 1e-3, substeps)
     want = _hand_rk4(plant, T, (Q, DQ, I), U, 1e-3, substeps)
     for k, w in zip(("q", "dq", "i"), want):
         np.testing.assert_allclose(np.asarray(getattr(x, k)), w, rtol=1e-12, atol=1e-15)
@@ -131,6 +134,33 @@ def test_current_limit_stops_the_current_growing_beyond_the_limit(plant):
     d = plant_mod.rhs(p, T, plant_mod.PlantState(Q, DQ, ineg), np.array([-300.0, 0.0]))
     assert float(d.i[0]) == 0.0  # beyond -I_max and pushed further negative
     assert np.asarray(sens.limit_current_rate(act.replace(limit_current=False), i, np.array([5.0, 5.0]))).tolist() == [5.0, 5.0]
+
+
+def test_rk4_step_holds_the_current_within_the_limit(plant):
+    """A step that starts below I_max ends at most at I_max (the rate rule alone overshoots)."""
+    act = sens.ActuatorParams(np.asarray(0.0), np.asarray(2.0), limit_current=True)
+    p = plant.replace(actuator=act)
+    x0 = plant_mod.PlantState(Q, DQ, np.array([1.5, -1.5]))
+    u = np.array([900.0, -900.0])  # di/dt ~ ±3e4 A/s: one unlimited step would end near ±30 A
+    free = plant_mod.rk4_step(plant, T, x0, u, 1e-3)
+    assert np.all(np.abs(np.asarray(free.i)) > 10.0)
+    x = plant_mod.rk4_step(p, T, x0, u, 1e-3, 2)
+    np.testing.assert_array_equal(np.asarray(x.i), [2.0, -2.0])
+    inside = plant_mod.rk4_step(p, T, x0, np.array([5.0, -5.0]), 1e-3)  # staying below the limit: untouched
+    want = _hand_rk4(plant, T, (Q, DQ, np.array([1.5, -1.5])), np.array([5.0, -5.0]), 1e-3, 1)
+    assert np.all(np.abs(want[2]) < 2.0)
+    np.testing.assert_allclose(np.asarray(inside.i), want[2], rtol=1e-12)
+    np.testing.assert_array_equal(np.asarray(sens.clamp_current(None, np.array([9.0]))), [9.0])
+
+
+def test_stored_energy_away_from_the_wall_has_no_wall_term(plant):
+    rd = robot_dict(plant.robot)
+    q = np.array([2.2, 0.9])  # x = -1.0 m, far from the wall at 1.3 m
+    assert fk(rd, q)[0] < float(plant.wall.x_e) - 2.0
+    x = plant_mod.PlantState(q, DQ, I)
+    V = (rd["m1"] + rd["m2"]) * rd["g"] * rd["l1"] * np.sin(q[0]) + rd["m2"] * rd["g"] * rd["l2"] * np.sin(q[0] + q[1])
+    E = 0.5 * DQ @ mass(rd, q) @ DQ + V + 0.5 * np.sum(np_tree(plant)["motor"]["L"] * I**2)
+    assert float(plant_mod.stored_energy(plant, x)) == pytest.approx(E, rel=1e-12)
 
 
 def test_stored_energy_and_power_terms(plant):

@@ -9,7 +9,7 @@ import statistics
 import numpy as np
 import pytest
 
-from anic import montecarlo as mc
+from anic import perturb as mc
 from anic.config import resolve
 
 BASE = resolve("case1", {"montecarlo.perturb": []})

@@ -29,6 +29,15 @@ class RobotModel(Protocol):
     def jacobian_dot(self, q, dq): ...
 
 
+def norm(z):
+    """‖z‖ with a finite derivative at z = 0 (0 there; ``jnp.linalg.norm``'s is NaN, which would
+    poison every gradient through the loop where an error vanishes exactly, e.g. the observer's
+    ỹ = 0 at the first sample)."""
+    s = jnp.sum(z * z)
+    pos = s > 0
+    return jnp.where(pos, jnp.sqrt(jnp.where(pos, s, 1.0)), 0.0)
+
+
 def inv(A):
     """Inverse of a small square matrix; written out for 2x2 (5x faster than solve in a scan)."""
     if A.shape == (2, 2):
