@@ -59,7 +59,7 @@ MODULES: dict[str, list[str]] = {
     "rbf": [U + "test_contact_rbf.py"],
     "metrics": [U + "test_metric_windows.py"],
     "sensors": [U + "test_sensors_actuators.py", U + "test_plant_rhs.py"],
-    "perturb": [U + "test_sampling.py"],
+    "perturb": [U + "test_sampling.py", U + "test_perturb_specs.py"],
     "baselines": [U + "test_baseline_blocks.py"],
 }
 

@@ -79,8 +79,9 @@ def _inputs(cfg, contact):
     q = np.array([0.35, 0.55]) if contact else np.array([1.2, 0.9])
     X = fk(rd, q)
     X_r = np.array([cfg["environment.x_e"] + 0.02, X[1] + 0.003]) if contact else X + [0.004, -0.003]
+    # in free space a force is measured too (first touch, before the mode switches): the law must cancel it
     return X_r, np.array([0.2, -0.15]), np.array([50.0, 0.0]), q, np.array([0.3, -0.2]), np.array([1.5, -0.7]), \
-        np.array([47.0 if contact else 0.0, 0.0])
+        np.array([47.0, 0.0]) if contact else np.array([5.0, 1.0])
 
 
 @pytest.mark.parametrize("contact", [False, True])
@@ -110,6 +111,9 @@ def test_impedance_ct_step(cfg, contact):
     np.testing.assert_allclose(np.asarray(new.dX_prev), dX_r)
     np.testing.assert_allclose(np.asarray(out["F_ref"]), F_ref)
     np.testing.assert_allclose(np.asarray(out["alpha"]), I_ref, rtol=1e-7)
+    np.testing.assert_allclose(np.asarray(out["z1"]), de, rtol=1e-12)
+    np.testing.assert_allclose(np.asarray(out["z2"]), x3 - I_ref, rtol=1e-7)
+    np.testing.assert_allclose(np.asarray(out["E_star"]), np.where(cm > 0.5, e_f, e), rtol=1e-12)
     assert np.asarray(new.contact).tolist() == cm.tolist()
 
 
@@ -140,6 +144,11 @@ def test_hybrid_pi_step(cfg, contact):
     np.testing.assert_allclose(np.asarray(new.i_pos), ip + DT * S * P["k_i"] * e, rtol=1e-10)
     np.testing.assert_allclose(np.asarray(new.i_force), iF + DT * cm * P["K_if"] * e_f, rtol=1e-10)
     np.testing.assert_allclose(np.asarray(new.i_cur), [0.4, -0.3] + DT * P["K_iI"] * (I_ref - x3), rtol=1e-7)
+    np.testing.assert_allclose(np.asarray(out["z1"]), S * de - cm * (J @ x2), rtol=1e-12)
+    np.testing.assert_allclose(np.asarray(out["z2"]), x3 - I_ref, rtol=1e-7)
+    np.testing.assert_allclose(np.asarray(out["E_star"]), np.where(cm > 0.5, e_f, e), rtol=1e-12)
+    np.testing.assert_allclose(np.asarray(new.f_offset), np.array([-2.0, 0.0]) * np.exp(-DT / 0.05), rtol=1e-12)
+    np.testing.assert_allclose(np.asarray(new.dX_prev), dX_r)
 
 
 def test_hybrid_pi_transfers_its_integrals_at_the_mode_switches(cfg):
@@ -158,6 +167,18 @@ def test_hybrid_pi_transfers_its_integrals_at_the_mode_switches(cfg):
     new, _, _ = c.step(s, X_out, dX_r, F_d, q, x2, x3, np.array([12.0, 0.0]), DT)
     e = X_out - fk(rd, q)
     np.testing.assert_allclose(np.asarray(new.i_pos), [iF[0] / Lam[0], ip[1]] + DT * np.asarray(c.k_i) * e, rtol=1e-9)
+
+
+def test_gains_are_per_axis_and_keyword_only(cfg):
+    for make in (bl.impedance_ct, bl.hybrid_pi):
+        c, _ = make(cfg)
+        for name, v in np_tree(c).items():
+            if name not in ("robot", "motor", "wall", "tau_force"):
+                assert np.shape(v) == (2,), (make.__name__, name)
+        with pytest.raises(TypeError):
+            make(cfg, 10.0)
+    with pytest.raises(TypeError):
+        bl.hgo(cfg, 0.01)
 
 
 def test_build_baseline_names(cfg):

@@ -80,3 +80,29 @@ def test_a_delay_of_d_samples_applies_the_voltage_computed_d_samples_before(d):
         np.testing.assert_allclose(applied[k], want, rtol=1e-12, atol=1e-12)
     assert np.max(np.abs(commanded[0])) > 1.0  # the commands are not trivially zero
     del state0
+
+
+def test_small_limits_and_counts_switch_the_options_on():
+    sp, ap = sens.from_config(_cfg(encoder_counts=1, actuator__voltage_limit=0.5, actuator__current_limit=0.5))
+    assert sp.quantise and ap.limit_voltage and ap.limit_current
+    assert float(sp.encoder_step) == pytest.approx(2 * np.pi)
+
+
+def test_params_made_by_hand_are_ideal_by_default():
+    import dataclasses
+
+    d = {f.name: f.default for c in (sens.SensorParams, sens.ActuatorParams) for f in dataclasses.fields(c) if f.metadata.get("static")}
+    assert d == dict(quantise=False, noisy=False, filtered=False, delay_samples=0, limit_voltage=False, limit_current=False)
+
+
+@pytest.mark.parametrize("i, di, want", [
+    (2.0, 0.1, 0.0),  # at the limit, pushed (however gently) further: stopped
+    (-2.0, -0.1, 0.0),
+    (2.5, 300.0, 0.0),
+    (2.0, -0.1, -0.1),  # at the limit, pulled back inside: free
+    (-2.0, 0.1, 0.1),
+    (1.99, 300.0, 300.0),  # inside the limit: free
+])
+def test_current_rate_rule(i, di, want):
+    ap = sens.ActuatorParams(np.asarray(0.0), np.asarray(2.0), limit_current=True)
+    assert float(sens.limit_current_rate(ap, np.array([i]), np.array([di]))[0]) == want
