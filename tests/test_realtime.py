@@ -58,3 +58,41 @@ def test_bad_measurements_name_the_argument(loop, args, key):
     with pytest.raises(anic.ConfigError) as e:
         ctrl.step(*args)
     assert f"`{key}`" in str(e.value)
+
+
+def test_info_is_what_the_simulation_used(loop):
+    """Per step: the reference, the force reference and the contact mode of the simulation's sample."""
+    cfg, ctrl = loop
+    m = anic.build(cfg)
+    sig = jax.tree_util.tree_map(np.asarray, anic.simulate(m)[0])
+    ctrl.reset()
+    assert ctrl.info is None
+    rk4 = jax.jit(lambda ps, t, u: plant_mod.rk4_step(m.plant, t, ps, u, m.dt, m.substeps))
+    force = jax.jit(lambda q: wall_force(m.plant.wall, m.plant.robot.fk(q)))
+    ps = plant_mod.PlantState(m.q0, m.dq0, m.i0)
+    for k in range(50):
+        u = ctrl.step(np.asarray(ps.q), np.asarray(force(ps.q)))
+        info = ctrl.info
+        for name in ("X_r", "dX_r", "F_d", "F_ref", "contact"):
+            np.testing.assert_allclose(info[name], sig[name][k], rtol=1e-9, atol=1e-12, err_msg=name)
+        assert info["healthy"] is True
+        ps = rk4(ps, k * m.dt, u)
+
+
+def test_divergence_is_latched_and_the_voltage_is_safe():
+    """A bound below the first voltage: the first sample already counts as diverged; from then on
+    0 V, ``healthy`` False, until reset."""
+    ctrl = anic.RealtimeController("case1", {"simulation.duration": DURATION, "simulation.max_state": 5.0})
+    q = np.asarray(ctrl.model.q0)
+    u = ctrl.step(q, [0.0, 0.0])
+    assert not ctrl.healthy and ctrl.failed_at == 0 and np.all(u == 0.0)
+    assert np.all(ctrl.step(q, [0.0, 0.0]) == 0.0) and ctrl.info["healthy"] is False
+    ctrl.reset()
+    assert ctrl.healthy and ctrl.failed_at is None
+
+
+def test_voltage_never_exceeds_the_configured_limit():
+    ctrl = anic.RealtimeController("case1", {"simulation.duration": DURATION, "actuator.voltage_limit": 5.0})
+    q = np.asarray(ctrl.model.q0)
+    us = [ctrl.step(q + 0.01 * k, [0.0, 0.0]) for k in range(20)]
+    assert max(np.max(np.abs(u)) for u in us) == 5.0 and ctrl.healthy

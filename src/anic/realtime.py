@@ -15,6 +15,13 @@ once; the observer is fed the voltage after the drive's limit. The scenario's pl
 and delay models are not used (the real arm and sensors take their place); sample k is at
 t = k dt from :meth:`reset`. ``benchmarks/bench_realtime.py`` measures the latency of
 ``step`` (docs/performance.md).
+
+Safety: the returned voltage is always finite and within ``actuator.voltage_limit`` (when one is
+set). Divergence is detected as in the simulation loop (a non-finite state or voltage, or an
+observer state or voltage beyond ``simulation.max_state``): from that sample on the states are
+held, :attr:`healthy` is False and ``step`` returns 0 V until :meth:`reset`. :attr:`info` holds
+what the sample used: the reference X_r [m], Ẋ_r [m/s], F_d [N], the force reference F_ref [N]
+and the contact mode per task axis (1 = contact).
 """
 
 from __future__ import annotations
@@ -51,16 +58,21 @@ class RealtimeController:
         _, os0, cs0, _ = init_state(m)
         x0, unravel = ravel_pytree((os0, cs0))
 
-        def _step(x, k, q, F_e):
+        def _step(x, failed, k, q, F_e):
             os_, cs = unravel(x)
-            cs2, u, _ = update(m, k, os_, cs, q, F_e)
+            cs2, u, out = update(m, k, os_, cs, q, F_e)
             os2, _ = m.observer.step(os_, q, u, F_e, m.dt)
-            return ravel_pytree((os2, cs2))[0], u
+            x2 = ravel_pytree((os2, cs2))[0]
+            small = jnp.concatenate([os2.x1, os2.x2, os2.x3, u])
+            ok = jnp.all(jnp.isfinite(x2)) & jnp.all(jnp.isfinite(u)) & jnp.all(jnp.abs(small) <= m.max_state)
+            bad = failed | ~ok
+            info = {k_: out[k_] for k_ in ("X_r", "dX_r", "F_d", "F_ref", "contact")}
+            return jnp.where(bad, x, x2), jnp.where(bad, 0.0, u), bad, info
 
         # the model is a constant of the compiled function: a call passes 4 small arrays; the jitted
         # function (not its ``Compiled`` object) takes JAX's C++ dispatch path
         self._step = jax.jit(_step)
-        jax.block_until_ready(self._step(x0, np.int64(0), np.zeros(self.n), np.zeros(self.n)))  # compile now
+        jax.block_until_ready(self._step(x0, np.bool_(False), np.int64(0), np.zeros(self.n), np.zeros(self.n)))  # compile now
         self._unravel = unravel
         self._init = jax.jit(lambda q0: ravel_pytree(init_state(m.replace(q0=q0))[1:3])[0])
         self.reset()
@@ -70,7 +82,10 @@ class RealtimeController:
         weights 0, controller in free-space mode."""
         q0 = self.model.q0 if q0 is None else self._vector("q0", q0)
         self._x = self._init(jnp.asarray(q0, jnp.float64))
+        self._failed = np.bool_(False)
+        self._info = None
         self.k = 0
+        self.failed_at = None  # sample index of the divergence, if any
 
     def _vector(self, name: str, v) -> np.ndarray:
         a = np.asarray(v, dtype=np.float64)
@@ -83,10 +98,27 @@ class RealtimeController:
     def step(self, q, F_e) -> np.ndarray:
         """One sample: measured joint positions ``q`` [rad] and contact force ``F_e`` [N] (task
         axes) in, armature voltages u [V] out; the internal sample counter advances by one."""
-        x, u = self._step(self._x, np.int64(self.k), self._vector("q", q), self._vector("F_e", F_e))
-        self._x = x
+        x, u, bad, info = self._step(self._x, self._failed, np.int64(self.k), self._vector("q", q), self._vector("F_e", F_e))
+        self._x, self._info = x, info
+        if bad and not self._failed:
+            self.failed_at = self.k
+        self._failed = bad
         self.k += 1
         return np.asarray(u)
+
+    @property
+    def healthy(self) -> bool:
+        """False from the first sample whose states or voltage left the finite/bounded region (then
+        ``step`` returns 0 V until :meth:`reset`); see :attr:`failed_at`."""
+        return not bool(self._failed)
+
+    @property
+    def info(self) -> dict[str, np.ndarray] | None:
+        """What the last :meth:`step` used: ``X_r`` [m], ``dX_r`` [m/s], ``F_d`` [N], ``F_ref`` [N],
+        ``contact`` (per task axis, 1 = contact), ``healthy``; None before the first step."""
+        if self._info is None:
+            return None
+        return {**{k: np.asarray(v) for k, v in self._info.items()}, "healthy": self.healthy}
 
     @property
     def state(self):
