@@ -16,14 +16,18 @@ import anic  # noqa: E402
 
 LIMITS = {"actuator.voltage_limit": 48.0, "sensors.encoder_counts": 65536, "sensors.force_noise_std": 0.5,
           "actuator.delay_samples": 1}
+#: the 0.2 release's defaults (Table 1's observer network settings, abrupt switches)
+RELEASE_02 = {"observer.inputs": "raw", "observer.k_W": 0.2, "fixes.bumpless_switch": False}
 RUNS = [
-    ("paper settings, ideal", "case1", {}),
+    ("defaults, ideal", "case1", {}),
     ("±48 V", "case1", {"actuator.voltage_limit": 48.0}),
     ("2^16-count encoder", "case1", {"sensors.encoder_counts": 65536}),
     ("0.5 N force noise", "case1", {"sensors.force_noise_std": 0.5}),
     ("1-sample delay", "case1", {"actuator.delay_samples": 1}),
-    ("all four, paper gains", "case1", LIMITS),
+    ("all four, Case 1 gains", "case1", LIMITS),
     ("all four, case1_realistic", "case1_realistic", {}),
+    ("0.2 settings, ±48 V", "case1", {**RELEASE_02, "actuator.voltage_limit": 48.0}),
+    ("0.2 settings, all four, case1_realistic", "case1_realistic", RELEASE_02),
 ]
 OUT = Path(__file__).parent / "figures" / "realism"
 
@@ -42,6 +46,10 @@ def main():
     table = ["| run | pos. err. free [mm] | force err. RMS [N] | force err. max [N] | peak F_e [N] | max abs u [V] | saturated [%] | RMS du [V] | diverged |",
              "|---|---|---|---|---|---|---|---|---|", *rows]
     (OUT / "table.md").write_text("\n".join(table) + "\n")
+    page = Path(__file__).parent / "realism.md"
+    text = page.read_text()
+    head, rest = text.split("<!-- table:begin -->", 1)
+    page.write_text(head + "<!-- table:begin -->\n" + "\n".join(table) + "\n<!-- table:end -->" + rest.split("<!-- table:end -->", 1)[1])
     for fname, window, title in (("force_entry.png", (3.0, 8.0), "first contact phase"), ("force_full.png", (0.0, 50.0), "whole run")):
         fig, axes = plt.subplots(len(results), 2, figsize=(11, 2.0 * len(results)), sharex=True)
         for ax, (name, r) in zip(axes, results):

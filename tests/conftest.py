@@ -11,6 +11,8 @@ import os
 # Single-threaded XLA kernels in the tests: results must not depend on how the CPU's
 # threads are shared with other work (one CI run saw a baseline differ; never reproduced).
 os.environ.setdefault("XLA_FLAGS", "--xla_cpu_multi_thread_eigen=false")
+# No persistent compilation cache from tests that call the CLI in-process (as in CI, .ci/run).
+os.environ.setdefault("ANIC_CACHE_DIR", "off")
 
 import jax  # noqa: E402
 import pytest  # noqa: E402

@@ -1,8 +1,6 @@
 """Closed-loop behaviour of the corrected and the printed scheme on the paper's cases.
 
-Bounds are ours and documented in docs/results-case1-3.md; the issue's targets
-(rms_pos_err_free_m <= 0.010 m, rms_force_err_contact_N <= 1.2 N) are *not* met by the
-scheme with the paper's gains (10.7 mm and 1.32 N on Case 1), see that page.
+Bounds are those of docs/results.md (the corrected defaults since 0.3: D8, D23, D24).
 """
 
 from __future__ import annotations
@@ -20,30 +18,35 @@ def finite_metrics(m):
     return all(v is None or isinstance(v, (bool, int)) or math.isfinite(v) for v in m.values())
 
 
-@pytest.mark.parametrize("case, pos_bound, force_bound, peak_range", [
-    ("case1", 0.012, 1.5, (45.0, 60.0)),
-    ("case2", 0.012, 1.5, (60.0, 75.0)),
+#: the bounds of docs/results.md (issue 10), 50 s runs
+BOUNDS = {"case1": (0.004, 0.25), "case2": (0.0045, 0.25), "case3": (0.0045, 0.30)}
+
+
+@pytest.mark.parametrize("case, peak_range, entries, contact_time", [
+    ("case1", (45.0, 60.0), 3, (8.0, 10.0)),
+    ("case2", (60.0, 75.0), 3, (8.0, 10.0)),
+    ("case3", (45.0, 75.0), 2, (8.0, 12.0)),
 ])
-def test_corrected_cases_1_2_meet_bounds(case, pos_bound, force_bound, peak_range):
+def test_corrected_cases_meet_the_bounds(case, peak_range, entries, contact_time):
     m = cached_run(case).metrics
-    assert not m["diverged"]
+    pos_bound, force_bound = BOUNDS[case]
+    assert not m["diverged"] and finite_metrics(m)
     assert m["rms_pos_err_free_m"] <= pos_bound
     assert m["rms_force_err_contact_N"] <= force_bound
-    assert m["max_abs_force_err_contact_N"] <= 3 * force_bound
+    assert m["max_abs_force_err_contact_N"] <= 6 * force_bound
     assert m["rms_y_err_contact_m"] <= 0.006  # position is still tracked along the wall
     assert peak_range[0] <= m["peak_contact_force_N"] <= peak_range[1]
-    # three passes of the circle through the wall x >= 1.3 m in 50 s
-    assert m["contact_entries"] == 3
-    assert 8.0 <= m["contact_time_s"] <= 10.0
-    assert m["max_abs_voltage_V"] < 1000.0
+    assert m["contact_entries"] == entries  # the circle passes the wall x >= 1.3 m three times in 50 s
+    assert contact_time[0] <= m["contact_time_s"] <= contact_time[1]
 
 
-def test_corrected_case3_runs_and_tracks():
-    m = cached_run("case3").metrics
-    assert not m["diverged"] and finite_metrics(m)
-    assert m["contact_entries"] == 2
-    assert m["rms_pos_err_free_m"] <= 0.025
-    assert m["rms_force_err_contact_N"] <= 2.5
+@pytest.mark.parametrize("case", ["case1", "case2", "case3"])
+def test_no_chatter_and_no_switching_peaks(case):
+    """D8 (the boundary layer set by its gain) and D24 (bumpless switches): RMS voltage change per
+    sample <= 15 V and max |u| after the first second <= 300 V."""
+    m = cached_run(case).metrics
+    assert m["rms_voltage_step_V"] <= 15.0
+    assert m["max_abs_voltage_V"] <= 300.0
 
 
 def test_force_follows_time_varying_reference_case2():
@@ -85,10 +88,12 @@ SHORT = {"simulation.duration": 10.0}  # one contact phase (t = 3.7 ... 6.8 s)
 
 @pytest.mark.parametrize("fix, metric, factor", [
     ("observer_gains", "rms_vel_obs_err_rad_s", 3.0),
+    ("observer_update_law", "rms_pos_err_free_m", 2.0),  # with the learning observer (D23) the law matters
     ("observer_motor_model", "rms_current_obs_err_A", 10.0),
     ("ref_velocity_contact", "rms_force_err_contact_N", 1.5),
     ("force_ramp", "max_abs_voltage_V", 3.0),
     ("boundary_layer", "rms_voltage_step_V", 3.0),
+    ("bumpless_switch", "max_abs_voltage_V", 3.0),
 ])
 def test_reverting_a_fix_degrades_what_it_fixes(fix, metric, factor):
     """Evidence for docs/paper-deviations.md: each correction that matters, reverted alone."""
@@ -97,10 +102,10 @@ def test_reverting_a_fix_degrades_what_it_fixes(fix, metric, factor):
     assert rev["diverged"] or rev[metric] > factor * base[metric]
 
 
-@pytest.mark.parametrize("fix", ["observer_update_law", "w2_sign", "coupling_term"])
+@pytest.mark.parametrize("fix", ["w2_sign", "coupling_term"])
 def test_fixes_that_do_not_matter_with_the_papers_gains(fix):
-    """Negative finding kept visible: with the paper's learning rates the networks barely move,
-    so the sign/form corrections of the adaptive laws and the coupling term change little."""
+    """Negative finding kept visible: with the paper's learning rates the controller networks barely
+    move, so the sign correction of the W2 law and the coupling term change little."""
     base = cached_run("case1", SHORT).metrics
     rev = cached_run("case1", {**SHORT, f"fixes.{fix}": False}).metrics
     assert not rev["diverged"]

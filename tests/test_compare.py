@@ -22,7 +22,7 @@ def case1_all():
 
 @pytest.fixture(scope="module")
 def payload():
-    return compare("case1_payload", SHORT, only="anic,anic_no_nn,anic_true_states,anic_nn_scaled")
+    return compare("case1_payload", SHORT, only="anic,anic_no_nn,anic_true_states,anic_table1_rate")
 
 
 def test_every_entry_runs_and_gives_finite_metrics(case1_all):
@@ -36,10 +36,15 @@ def test_every_entry_runs_and_gives_finite_metrics(case1_all):
             assert m["rms_pos_err_free_m"] is not None and m["rms_force_err_contact_N"] is not None, name
 
 
-def test_true_states_beat_the_observer(case1_all):
+def test_the_learning_observer_comes_close_to_the_true_states(case1_all):
+    """With D23 the NAO costs at most 1.5x against the true q̇ and I; with Table 1's rate its
+    velocity bias cost 2.5x in position and 10x in force (docs/results.md)."""
     a, t = case1_all["anic"].metrics, case1_all["anic_true_states"].metrics
-    assert t["rms_pos_err_free_m"] < 0.5 * a["rms_pos_err_free_m"]
-    assert t["rms_force_err_contact_N"] < 0.2 * a["rms_force_err_contact_N"]
+    old = case1_all["anic_table1_rate"].metrics
+    assert a["rms_pos_err_free_m"] < 1.5 * t["rms_pos_err_free_m"]
+    assert a["rms_force_err_contact_N"] < 1.5 * t["rms_force_err_contact_N"]
+    assert old["rms_pos_err_free_m"] > 2 * t["rms_pos_err_free_m"]
+    assert old["rms_force_err_contact_N"] > 5 * t["rms_force_err_contact_N"]
 
 
 def test_as_printed_fails(case1_all):
@@ -48,36 +53,38 @@ def test_as_printed_fails(case1_all):
 
 
 def test_networks_with_the_papers_settings_change_nothing(case1_all):
-    a, z = case1_all["anic"].metrics, case1_all["anic_no_nn"].metrics
+    """Table 1's rate leaves the observer network as inert as no network at all (D23)."""
+    a, z = case1_all["anic_table1_rate"].metrics, case1_all["anic_no_nn"].metrics
     for k in ("rms_pos_err_free_m", "rms_force_err_contact_N"):
         assert abs(a[k] - z[k]) <= 0.05 * a[k]
 
 
 @pytest.mark.parametrize("which", ["case1", "payload"])
 def test_a_learning_observer_network_helps(which, case1_all, payload):
-    """Scaled inputs and a 100x rate: the observer network earns its place (docs/results.md)."""
+    """Scaled inputs and a 100x rate (the default since D23): the observer network earns its place."""
     res = case1_all if which == "case1" else payload
-    a, s = res["anic"].metrics, res["anic_nn_scaled"].metrics
+    a, s = res["anic_table1_rate"].metrics, res["anic"].metrics
     assert s["rms_pos_err_free_m"] < 0.5 * a["rms_pos_err_free_m"]
     assert s["rms_force_err_contact_N"] < 0.5 * a["rms_force_err_contact_N"]
     assert s["rms_vel_obs_err_rad_s"] < 0.5 * a["rms_vel_obs_err_rad_s"]
 
 
 def test_payload_needs_the_network(payload):
-    a, z = payload["anic"].metrics, payload["anic_no_nn"].metrics
-    assert a["rms_pos_err_free_m"] > 2 * payload["anic_nn_scaled"].metrics["rms_pos_err_free_m"]
+    a, z = payload["anic_table1_rate"].metrics, payload["anic_no_nn"].metrics
+    assert a["rms_pos_err_free_m"] > 2 * payload["anic"].metrics["rms_pos_err_free_m"]
     assert abs(a["rms_pos_err_free_m"] - z["rms_pos_err_free_m"]) <= 0.05 * a["rms_pos_err_free_m"]
 
 
 def test_classical_baselines_with_a_current_sensor(case1_all):
-    """Impedance/computed torque and hybrid PI (measured current) track better than ANIC with
-    far lower voltages; ANIC's K_c1 = 500 cannot be fed by a model-free high-gain observer."""
+    """Impedance/computed torque and hybrid PI (hand-picked gains, measured current) track about as
+    well as ANIC, with voltages of the same size, but regulate the force several times worse;
+    ANIC's K_c1 = 500 cannot be fed by a model-free high-gain observer (docs/results.md)."""
     a = case1_all["anic"].metrics
     for name in ("impedance_ct", "hybrid_pi"):
         b = case1_all[name].metrics
-        assert b["rms_pos_err_free_m"] < a["rms_pos_err_free_m"]
-        assert b["rms_force_err_contact_N"] < 2.0
-        assert b["max_abs_voltage_V"] < 0.5 * a["max_abs_voltage_V"]
+        assert 0.67 * a["rms_pos_err_free_m"] < b["rms_pos_err_free_m"] < 1.5 * a["rms_pos_err_free_m"]
+        assert b["rms_force_err_contact_N"] > 5 * a["rms_force_err_contact_N"]
+        assert b["max_abs_voltage_V"] < 3 * a["max_abs_voltage_V"] and a["max_abs_voltage_V"] < 3 * b["max_abs_voltage_V"]
     assert case1_all["anic_hgo"].metrics["diverged"]
 
 

@@ -115,10 +115,13 @@ def test_file_without_base_starts_from_schema_defaults(tmp_path):
 
 
 def test_variant_as_printed_turns_every_fix_off():
+    """... and uses Table 1's observer network settings (D23); nothing else changes."""
+    from anic.config import TABLE1_OBSERVER
+
     cfg = resolve("case1", variant="as_printed")
     assert FIXES and all(cfg[f"fixes.{k}"] is False for k in FIXES)
     others = {k for k in SCHEMA if not k.startswith("fixes.") and cfg[k] != resolve("case1")[k]}
-    assert others == set()
+    assert others == set(TABLE1_OBSERVER) and all(cfg[k] == v for k, v in TABLE1_OBSERVER.items())
     assert all(resolve("case1", variant="corrected")[f"fixes.{k}"] is True for k in FIXES)
     # an explicit override still wins over the variant
     assert resolve("case1", {"fixes.w2_sign": True}, variant="as_printed")["fixes.w2_sign"] is True
@@ -225,3 +228,20 @@ def test_the_package_version_is_the_one_of_pyproject():
 
     meta = tomllib.loads((Path(__file__).parents[1] / "pyproject.toml").read_text())
     assert anic.__version__ == meta["project"]["version"]
+
+
+def test_renamed_keys_say_what_replaced_them():
+    for old, new in (("controller.eps1", "controller.layer_gain1"), ("controller.eps2", "controller.layer_gain2")):
+        with pytest.raises(ConfigError) as e:
+            resolve("case1", {old: 0.1})
+        assert e.value.key == old and f"`{new}`" in str(e.value) and "\n" not in str(e.value)
+
+
+def test_boundary_layer_width_is_rho_over_the_layer_gain():
+    from anic.engine import build
+
+    for case, eps1, eps2 in (("case1", 0.05, 1.0), ("case3", 0.075, 1.5)):
+        c = build(resolve(case)).controller
+        assert float(c.eps1) == pytest.approx(eps1) and float(c.eps2) == pytest.approx(eps2)
+    c = build(resolve("case1", {"controller.rho_c1": 0.0})).controller
+    assert float(c.eps1) == 1.0  # rho = 0: no term, and no 0/0 at z = 0

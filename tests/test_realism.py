@@ -9,7 +9,7 @@ import pytest
 
 import anic
 from anic import sensors
-from anic.config import resolve
+from anic.config import TABLE1_OBSERVER, resolve
 from conftest import cached_run
 
 LIMITS = {"actuator.voltage_limit": 48.0, "sensors.encoder_counts": 65536, "sensors.force_noise_std": 0.5,
@@ -34,13 +34,27 @@ def test_measure_quantises_adds_seeded_noise_and_filters():
     assert abs(float(Fm[1]) - float(Ff[1])) < 1e-12 and abs(float(Fm[0]) / 50.0 - a) < 0.05
 
 
-def test_voltage_limit_alone_breaks_force_regulation():
-    """The prototype's finding, reproduced: at +-48 V with the paper's gains the force is lost."""
-    m = cached_run("case1", {"actuator.voltage_limit": 48.0}).metrics
+#: the 0.2 release's defaults: Table 1's observer network settings, abrupt mode switches
+RELEASE_02 = {**TABLE1_OBSERVER, "fixes.bumpless_switch": False}
+
+
+def test_voltage_limit_alone_broke_force_regulation_with_the_02_settings():
+    """The prototype's finding, reproduced with the 0.2 settings: at +-48 V the force is lost."""
+    m = cached_run("case1", {**RELEASE_02, "actuator.voltage_limit": 48.0}).metrics
     ok = cached_run("case1").metrics
     assert m["max_abs_voltage_V"] <= 48.0 + 1e-9
     assert m["peak_contact_force_N"] > 100.0
     assert m["rms_force_err_contact_N"] > 10 * ok["rms_force_err_contact_N"]
+
+
+def test_the_defaults_regulate_within_48_volts():
+    """With D23 and D24 the loop needs no more than +-48 V after its first samples: the limit alone
+    changes nothing measurable (it only clips the transient at t = 0)."""
+    m = cached_run("case1", {"actuator.voltage_limit": 48.0}).metrics
+    ok = cached_run("case1").metrics
+    assert m["saturated_fraction"] < 1e-3
+    for k in ("rms_pos_err_free_m", "rms_force_err_contact_N"):
+        assert m[k] == pytest.approx(ok[k], rel=0.05), k
 
 
 def test_one_sample_delay_alone_diverges_and_keeps_its_data():

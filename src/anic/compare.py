@@ -7,8 +7,8 @@ entries run through the same engine. Entries (stable names, used in the table):
 - ``anic_true_states``: the same controller fed the true q̇ and I;
 - ``anic_no_nn``: all network weights frozen at zero (controller and observer);
 - ``anic_no_robust``: robust terms u_c1, u_c2 off;
-- ``anic_nn_scaled``: the observer network with inputs scaled into its centres' range and a
-  100x learning rate (where the networks matter, docs/results.md);
+- ``anic_table1_rate``: the observer network with Table 1's raw inputs and rate 0.2, the default
+  before D23 (where the networks matter, docs/results.md);
 - ``as_printed``: every correction reverted;
 - ``revert_<fix>``: exactly one correction of docs/paper-deviations.md reverted;
 - ``anic_hgo``: ANIC with a linear high-gain observer in place of the NAO;
@@ -30,7 +30,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from .config import FIXES, ConfigError, apply_overrides, resolve
+from .config import FIXES, TABLE1_OBSERVER, ConfigError, apply_overrides, resolve
 from .engine import Model, build
 from .metrics import METRICS
 from .rundir import RunResult, run, write
@@ -68,8 +68,8 @@ ENTRIES: dict[str, Entry] = {
     "anic_true_states": Entry("ANIC fed the true joint velocity and current", _plain(true_states=True)),
     "anic_no_nn": Entry("all network weights frozen at zero", _plain(observer_learn=False, controller_learn=False)),
     "anic_no_robust": Entry("robust terms u_c1, u_c2 off", _plain(robust=False)),
-    "anic_nn_scaled": Entry("observer network made to learn: inputs scaled into the centres' range, k_Wo = 20 (100x)",
-                            _with({"observer.inputs": "scaled", "observer.k_W": 20.0})),
+    "anic_table1_rate": Entry("observer network with Table 1's raw inputs and rate k_Wo = 0.2 (the default before D23)",
+                              _with(TABLE1_OBSERVER)),
     "as_printed": Entry("every equation as printed", _with({f"fixes.{k}": False for k in FIXES})),
     **{f"revert_{k}": Entry(f"only fixes.{k} reverted", _with({f"fixes.{k}": False})) for k in FIXES},
     "anic_hgo": Entry("ANIC with a linear high-gain observer instead of the NAO", _baseline("anic_hgo")),

@@ -125,6 +125,17 @@ FIXES: dict[str, str] = {
     "ref_velocity_contact": "reference velocity set to zero along constrained axes in contact (Eqs. 42-44)",
     "force_ramp": "force reference starts from the measured force at contact entry and decays to F_d (Eq. 43)",
     "boundary_layer": "robust terms z/max(|z|, eps) instead of z/|z| (Eqs. 55, 70)",
+    "bumpless_switch": "at a contact entry or exit the reference velocity of the mode left fades out over controller.tau_switch, and at an exit so does the position error (Eq. 43)",
+}
+
+#: Table 1's observer network settings (the 0.2 default before D23), kept by ``--variant as_printed``
+#: and the compare entry ``anic_table1_rate``.
+TABLE1_OBSERVER = {"observer.inputs": "raw", "observer.k_W": 0.2}
+
+#: Keys of earlier releases that were replaced: old key -> the message that says what to use.
+RENAMED = {
+    "controller.eps1": "replaced in 0.3 by `controller.layer_gain1` (N s/m): eps1 = rho_c1 / layer_gain1; 0.05 m/s at rho_c1 = 20 N is layer_gain1 = 400",
+    "controller.eps2": "replaced in 0.3 by `controller.layer_gain2` (V/A): eps2 = rho_c2 / layer_gain2; 1 A at rho_c2 = 20 V is layer_gain2 = 20",
 }
 
 SCHEMA: dict[str, Field] = {
@@ -175,9 +186,9 @@ SCHEMA: dict[str, Field] = {
     # --- observer (Sec. 3, Step 2) --------------------------------------------------------
     "observer.gains": Field([120.0, 4800.0, 64000.0], "1/s, 1/s^2, 1/s^3", "output-injection gains g1, g2, g3 per joint (G of Eq. 27)", _all(_len(3), _pos)),
     "observer.gains_printed": Field([120.0, 120.0, 120.0], "1/s, 1/s^2, 1/s^3", "the paper's G (used when fixes.observer_gains = false)", _all(_len(3), _pos)),
-    "observer.k_W": Field(0.2, "-", "observer learning rate k_Wo (Eq. 34, Table 1)", _nonneg),
+    "observer.k_W": Field(20.0, "-", "observer learning rate k_Wo in the g3^2-normalised law (D3, D23; Table 1's 0.2 is the as_printed value)", _nonneg),
     "observer.gamma": Field(0.05, "-", "observer e-modification gain gamma (Eq. 34)", _nonneg),
-    "observer.inputs": Field("raw", "-", "network input: raw (x1, x̂2, x̂3) as in Table 1, or scaled (angles wrapped to ±pi and divided by pi, velocities / 2 rad/s, currents / 10 A)", None, ("raw", "scaled")),
+    "observer.inputs": Field("scaled", "-", "network input: scaled (angles wrapped to ±pi and divided by pi, velocities / 2 rad/s, currents / 10 A; D23) or raw (x1, x̂2, x̂3) as in Table 1", None, ("raw", "scaled")),
     # --- controller (Sec. 4, Steps 3-4) ---------------------------------------------------
     "controller.Lambda_free": Field([10.0, 10.0], "1/s", "Lambda in free space (Eq. 42, Step 3)", _pos2),
     "controller.Lambda_contact": Field([0.1, 10.0], "m/(N s) on x, 1/s on y", "Lambda in contact (Eq. 42, Step 3)", _pos2),
@@ -185,14 +196,15 @@ SCHEMA: dict[str, Field] = {
     "controller.K_c2": Field([15.0, 15.0], "V/A", "K_c2 in the voltage law (Eq. 64)", _pos2),
     "controller.rho_c1": Field(20.0, "N", "robust gain rho_c1 (Eq. 55)", _nonneg),
     "controller.rho_c2": Field(20.0, "V", "robust gain rho_c2 (Eq. 70)", _nonneg),
-    "controller.eps1": Field(0.05, "m/s", "boundary layer of u_c1 (fixes.boundary_layer)", _pos),
-    "controller.eps2": Field(1.0, "A", "boundary layer of u_c2 (fixes.boundary_layer)", _pos),
+    "controller.layer_gain1": Field(400.0, "N s/m", "gain of u_c1 inside its boundary layer, rho_c1/eps1 (fixes.boundary_layer, D8): eps1 = rho_c1 / layer_gain1", _pos),
+    "controller.layer_gain2": Field(20.0, "V/A", "gain of u_c2 inside its boundary layer, rho_c2/eps2 (fixes.boundary_layer, D8): eps2 = rho_c2 / layer_gain2", _pos),
     "controller.k_W1": Field(0.2, "-", "learning rate of W1 (Eq. 56, Table 1)", _nonneg),
     "controller.k_W2": Field(0.15, "-", "learning rate of W2 (Eq. 71, Table 1)", _nonneg),
     "controller.delta_W1": Field(0.01, "-", "leakage delta_W1 (Eq. 56; not given in the paper)", _nonneg),
     "controller.delta_W2": Field(0.01, "-", "leakage delta_W2 (Eq. 71; not given in the paper)", _nonneg),
     "controller.tau_force": Field(0.05, "s", "decay time of the force-reference offset after contact entry (fixes.force_ramp)", _pos),
     "controller.tau_phi": Field(0.01, "s", "filter time constant of the derivative inside phi_alpha (Eq. 62)", _pos),
+    "controller.tau_switch": Field(0.02, "s", "fade time of the reference velocity and the exit position error at a mode switch (fixes.bumpless_switch, D24)", _pos),
     # --- actuators and sensors (realism options; all off in the paper's presets) ---------
     "actuator.voltage_limit": Field(0.0, "V", "saturate each armature voltage to +-limit (0 = unlimited)", _nonneg),
     "actuator.current_limit": Field(0.0, "A", "drive current limit: the voltage is cut back so |I| <= limit (0 = unlimited)", _nonneg),
@@ -238,8 +250,8 @@ def variant_overrides(variant: str) -> dict[str, Any]:
     """Overrides that select a variant: ``corrected`` (all fixes on) or ``as_printed``."""
     if variant == "corrected":
         return {f"fixes.{k}": True for k in FIXES}
-    if variant == "as_printed":
-        return {f"fixes.{k}": False for k in FIXES}
+    if variant == "as_printed":  # every equation as printed, and Table 1's observer network settings (D23)
+        return {**{f"fixes.{k}": False for k in FIXES}, **TABLE1_OBSERVER}
     raise ConfigError("variant", f"unknown variant {variant!r}; expected 'corrected' or 'as_printed'")
 
 
@@ -255,6 +267,8 @@ def _flatten(d: dict, prefix: str = "") -> dict[str, Any]:
 
 
 def _unknown(key: str) -> ConfigError:
+    if key in RENAMED:
+        return ConfigError(key, RENAMED[key])
     hint = difflib.get_close_matches(key, SCHEMA.keys(), n=1, cutoff=0.6)
     extra = f" (did you mean `{hint[0]}`?)" if hint else "; `anic config case1` lists every key"
     return ConfigError(key, f"unknown key{extra}")

@@ -4,7 +4,7 @@ Per sample, from the measured q [rad] and F_e [N], the observer's x̂2 [rad/s] a
 and the reference X_r [m], Ẋ_r [m/s], F_d [N]:
 
     E = X_r - X,  Ė̂ = Ẋ_r - J x̂2                                          (41), (44)
-    E*_i = e_i (free) or e_fi = F_ref,i - F_e,i (contact)                 (43)
+    E*_i = e_i - e_off,i (free) or e_fi = F_ref,i - F_e,i (contact)       (43)
     ẑ1 = r̂ = Ė̂ + Λ E*                                                     (44)
     α = K_T^-1 J^T [K_c1 ẑ1 + Ŵ1^T φ1(χ̂1) + F_e + u_c1],  u_c1 = ρ1 ẑ1/‖ẑ1‖   (50), (55)
     ẑ2 = x̂3 - α
@@ -18,9 +18,13 @@ with χ̂1 = (X, J x̂2, E*), χ̂2 = (q, x̂2, X, J x̂2, E*, φ_α) (Table 1) 
 As printed: c(ẑ1) = J^-T ẑ1, Ŵ2' = +k_W2[φ2 ẑ2^T - δ2 Ŵ2], pure sign robust terms, Ẋ_r kept
 in contact and E*_x jumping to F_d - F_e at contact entry. The corrections (each a static
 flag, docs/paper-deviations.md): c(ẑ1) = K_T J^-1 ẑ1 (D5), Ŵ2' = -k_W2[φ2 ẑ2^T + δ2 Ŵ2]
-(D4), boundary-layer robust terms, Ẋ_r = 0 along constrained axes in contact, and a force
-reference F_ref = F_d + (F_e - F_d)|_entry e^{-(t - t_entry)/τ_F}. All adaptive laws are
-integrated with explicit Euler at the control period.
+(D4), boundary-layer robust terms with ε = ρ/(gain inside the layer) (D8), Ẋ_r = 0 along
+constrained axes in contact, and a force
+reference F_ref = F_d + (F_e - F_d)|_entry e^{-(t - t_entry)/τ_F}, and bumpless switches (D24): at
+an entry the reference velocity along the axis fades out, Ẋ_ref = b Ẋ_r, at an exit it fades in,
+Ẋ_ref = (1 - b) Ẋ_r, with b = e^{-(t - t_switch)/τ_s}, and the position error at the exit fades out
+of E*, e_off = (X_r - X)|_exit b (τ_s = ``controller.tau_switch``). As printed: e_off = 0, Ẋ_ref
+jumps. All adaptive laws are integrated with explicit Euler at the control period.
 """
 
 from __future__ import annotations
@@ -51,6 +55,7 @@ class ControllerParams:
     delta_W2: float
     tau_force: float
     tau_phi: float
+    tau_switch: float
     net1: RBF
     net2: RBF
     wall: Wall  # the controller's knowledge of the wall position x_e
@@ -59,6 +64,7 @@ class ControllerParams:
     ref_velocity_contact: bool = static(True)
     force_ramp: bool = static(True)
     boundary_layer: bool = static(True)
+    bumpless_switch: bool = static(True)
     learn: bool = static(True)
     robust: bool = static(True)
 
@@ -79,11 +85,13 @@ class ControllerState:
     s_prev: object  # K_c1 ẑ1 + Ŵ1^T φ1 + F_e at the previous sample
     ds: object  # its filtered time derivative
     started: object  # 0 before the first sample, then 1
+    x_offset: object  # the position error at the latest exit, fading [m] (fixes.bumpless_switch)
+    blend: object  # share of the left mode's reference velocity, 1 at a switch, fading (fixes.bumpless_switch)
 
 
 def init(p: ControllerParams, n: int, n_nodes: int) -> ControllerState:
     z = jnp.zeros(n)
-    return ControllerState(jnp.zeros((n_nodes, n)), jnp.zeros((n_nodes, n)), z, z, z, z, jnp.zeros(()))
+    return ControllerState(jnp.zeros((n_nodes, n)), jnp.zeros((n_nodes, n)), z, z, z, z, jnp.zeros(()), z, z)
 
 
 def robust_term(rho, z, eps, boundary_layer: bool):
@@ -110,9 +118,15 @@ def step(p: ControllerParams, s: ControllerState, X_r, dX_r, F_d, q, x2h, x3h, F
     F_ref = F_d + offset
     in_c = contact > 0.5
     E = X_r - X
-    E_star = jnp.where(in_c, F_ref - F_e, E)
+    if p.bumpless_switch:
+        left = s.contact * (1.0 - contact)
+        blend = jnp.where((entered + left) > 0.5, 1.0, s.blend)
+        x_off = jnp.where(left > 0.5, E, s.x_offset)
+    else:
+        blend = x_off = jnp.zeros_like(E)
+    E_star = jnp.where(in_c, F_ref - F_e, E - x_off)
     Lam = jnp.where(in_c, p.Lambda_contact, p.Lambda_free)
-    dX_ref = jnp.where(in_c, 0.0, dX_r) if p.ref_velocity_contact else dX_r
+    dX_ref = jnp.where(in_c, blend * dX_r, (1.0 - blend) * dX_r) if p.ref_velocity_contact else dX_r
     z1 = (dX_ref - dXh) + Lam * E_star
 
     phi1 = features(p.net1, jnp.concatenate([X, dXh, E_star]))
@@ -148,6 +162,8 @@ def step(p: ControllerParams, s: ControllerState, X_r, dX_r, F_d, q, x2h, x3h, F
         s_val,
         ds,
         jnp.ones(()),
+        x_off * jnp.exp(-dt / p.tau_switch),
+        blend * jnp.exp(-dt / p.tau_switch),
     )
     out = dict(z1=z1, z2=z2, alpha=alpha, contact=contact, F_ref=F_ref, E_star=E_star,
                nn1=nn1, nn2=nn2, phi_alpha=phi_alpha, u_c1=u_c1, u_c2=u_c2)

@@ -93,6 +93,12 @@ def _wall(cfg):
     return Wall(_arr(cfg["environment.x_e"]), _arr(cfg["environment.K_e"]))
 
 
+def _layer(rho, gain):
+    """Boundary-layer width ε = ρ / (gain inside the layer) (D8); 1 for ρ = 0, where the term is 0
+    anyway (ε = 0 would make it 0/0 at z = 0)."""
+    return rho / gain if rho > 0 else 1.0
+
+
 def build(cfg: dict[str, Any], *, observer_learn: bool = True, controller_learn: bool = True,
           robust: bool = True, true_states: bool = False) -> Model:
     """Turn a resolved scenario (:func:`anic.config.resolve`) into a :class:`Model`.
@@ -135,10 +141,13 @@ def build(cfg: dict[str, Any], *, observer_learn: bool = True, controller_learn:
     controller = ctrl.ControllerParams(
         robot=robot0, K_T=motor0.K_T,
         **{k: _arr(cfg[f"{c}.{k}"]) for k in ("Lambda_free", "Lambda_contact", "K_c1", "K_c2", "rho_c1", "rho_c2",
-                                              "eps1", "eps2", "k_W1", "k_W2", "delta_W1", "delta_W2", "tau_force", "tau_phi")},
+                                              "k_W1", "k_W2", "delta_W1", "delta_W2", "tau_force", "tau_phi", "tau_switch")},
+        eps1=_arr(_layer(cfg["controller.rho_c1"], cfg["controller.layer_gain1"])),
+        eps2=_arr(_layer(cfg["controller.rho_c2"], cfg["controller.layer_gain2"])),
         net1=net(3 * n), net2=net(6 * n), wall=wall,
         w2_sign=fx["w2_sign"], coupling_term=fx["coupling_term"], ref_velocity_contact=fx["ref_velocity_contact"],
-        force_ramp=fx["force_ramp"], boundary_layer=fx["boundary_layer"], learn=controller_learn, robust=robust,
+        force_ramp=fx["force_ramp"], boundary_layer=fx["boundary_layer"], bumpless_switch=fx["bumpless_switch"],
+        learn=controller_learn, robust=robust,
     )
     q0 = _arr(cfg["initial.q"])
     reference = ref_mod.Reference(

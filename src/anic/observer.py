@@ -48,7 +48,7 @@ class ObserverParams:
     motor_model: bool = static(True)
     update_law: bool = static(True)
     learn: bool = static(True)
-    scaled_inputs: bool = static(False)
+    scaled_inputs: bool = static(True)  # D23 (Table 1: raw)
 
     # the observer-block interface the engine uses (any observer with these two works)
     def init(self, q0, n_nodes: int):

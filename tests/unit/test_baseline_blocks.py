@@ -171,10 +171,11 @@ def test_hybrid_pi_transfers_its_integrals_at_the_mode_switches(cfg):
 
 def test_gains_are_per_axis_and_keyword_only(cfg):
     for make in (bl.impedance_ct, bl.hybrid_pi):
-        c, _ = make(cfg)
-        for name, v in np_tree(c).items():
-            if name not in ("robot", "motor", "wall", "tau_force"):
-                assert np.shape(v) == (2,), (make.__name__, name)
+        for kw in ({}, {"pole": 12.0}):  # a scalar pole is one per axis too
+            c, _ = make(cfg, **kw)
+            for name, v in np_tree(c).items():
+                if name not in ("robot", "motor", "wall", "tau_force"):
+                    assert np.shape(v) == (2,), (make.__name__, kw, name)
         with pytest.raises(TypeError):
             make(cfg, 10.0)
     with pytest.raises(TypeError):
@@ -190,3 +191,9 @@ def test_build_baseline_names(cfg):
     assert isinstance(m.observer, bl.HighGainObserver) and not m.measured_current
     with pytest.raises(ValueError, match="unknown baseline 'nope'"):
         bl.build_baseline(cfg, "nope")
+
+
+def test_reference_acceleration_is_zero_at_the_first_sample():
+    dX, prev = np.array([0.3, -0.2]), np.array([0.1, 0.1])
+    np.testing.assert_array_equal(np.asarray(bl._reference_accel(dX, prev, np.array(0.0), DT)), [0.0, 0.0])
+    np.testing.assert_allclose(np.asarray(bl._reference_accel(dX, prev, np.array(1.0), DT)), (dX - prev) / DT)

@@ -26,20 +26,20 @@ def _state(p, rng, contact=(0.0, 0.0), started=1.0):
     W1 = 0.8 * rng.standard_normal((20, 2))
     W2 = 0.8 * rng.standard_normal((20, 2))
     return ctrl.ControllerState(W1, W2, np.array(contact), np.array([1.7, 0.0]), np.array([3.0, -2.0]),
-                                np.array([2.0, -1.5]), np.array(started))
+                                np.array([2.0, -1.5]), np.array(started), np.array([0.004, 0.0]), np.array([0.3, 0.0]))
 
 
-def _settled(p, s, inputs):
+def _settled(p, s, inputs, **flags):
     """``s`` with s_prev near this sample's K_c1 ẑ1 + Ŵ1ᵀφ1 + F_e, so that φ_α stays inside the centres'
     range and network 2 is not switched off (its φ2 underflows for |φ_α| of hundreds)."""
     P = np_tree(p)
-    _, _, o = hand_step(p, s, *inputs)
+    _, _, o = hand_step(p, s, *inputs, **flags)
     s_val = P["K_c1"] * o["z1"] + o["nn1"] + inputs[6]
     return s.replace(s_prev=s_val - np.array([0.002, -0.001]))
 
 
 def hand_step(p, s, X_r, dX_r, F_d, q, x2h, x3h, F_e, *, coupling_term=True, w2_sign=True, boundary=True,
-              ref_velocity_contact=True, force_ramp=True, learn=True, robust=True):
+              ref_velocity_contact=True, force_ramp=True, bumpless=True, learn=True, robust=True):
     """The ANIC sample written from the paper's equations (with our corrections where flagged)."""
     P, S = np_tree(p), np_tree(s)
     rd = robot_dict(p.robot)
@@ -55,9 +55,15 @@ def hand_step(p, s, X_r, dX_r, F_d, q, x2h, x3h, F_e, *, coupling_term=True, w2_
     offset = (F_e - F_d if entered else S["f_offset"]) if force_ramp else np.zeros(2)
     F_ref = F_d + offset
     E = X_r - X
-    E_star = np.where(contact > 0.5, F_ref - F_e, E)  # Eq. (43)
+    left = was and not now
+    if bumpless:  # D24: at a switch the left mode's reference velocity, and at an exit the position error, fade out
+        blend = np.array([1.0, 0.0]) if (entered or left) else S["blend"]
+        e_off = np.array([E[0], 0.0]) if left else S["x_offset"]
+    else:
+        blend, e_off = np.zeros(2), np.zeros(2)
+    E_star = np.where(contact > 0.5, F_ref - F_e, E - e_off)  # Eq. (43)
     Lam = np.where(contact > 0.5, P["Lambda_contact"], P["Lambda_free"])
-    dX_ref = np.where(contact > 0.5, 0.0, dX_r) if ref_velocity_contact else dX_r
+    dX_ref = np.where(contact > 0.5, blend * dX_r, (1 - blend) * dX_r) if ref_velocity_contact else dX_r
     z1 = dX_ref - dXh + Lam * E_star  # Eq. (44)
     centers1, centers2, width = P["net1"]["centers"], P["net2"]["centers"], P["net1"]["width"]
     phi1 = rbf(np.concatenate([X, dXh, E_star]), centers1, width)
@@ -92,7 +98,8 @@ def hand_step(p, s, X_r, dX_r, F_d, q, x2h, x3h, F_e, *, coupling_term=True, w2_
     else:
         dW1, dW2 = np.zeros_like(S["W1"]), np.zeros_like(S["W2"])
     new = dict(W1=S["W1"] + DT * dW1, W2=S["W2"] + DT * dW2, contact=contact,
-               f_offset=offset * np.exp(-DT / P["tau_force"]), s_prev=s_val, ds=ds, started=1.0)
+               f_offset=offset * np.exp(-DT / P["tau_force"]), s_prev=s_val, ds=ds, started=1.0,
+               x_offset=e_off * np.exp(-DT / P["tau_switch"]), blend=blend * np.exp(-DT / P["tau_switch"]))
     out = dict(z1=z1, z2=z2, alpha=alpha, contact=contact, F_ref=F_ref, E_star=E_star, nn1=nn1, nn2=nn2,
                phi_alpha=phi_alpha, u_c1=u_c1, u_c2=u_c2)
     return new, u, out
@@ -205,6 +212,7 @@ def test_leaving_the_wall_returns_to_position_tracking(params):
     ("boundary_layer", "boundary"),  # D8: pure ρ z/||z||
     ("ref_velocity_contact", "ref_velocity_contact"),  # D14: Ẋ_r kept in contact
     ("force_ramp", "force_ramp"),  # D7: E*_x jumps to F_d - F_e
+    ("bumpless_switch", "bumpless"),  # D24: the reference velocity and the exit error jump
     ("learn", "learn"),  # networks frozen (ablation)
     ("robust", "robust"),  # no u_c1, u_c2 (ablation)
 ])
@@ -212,7 +220,7 @@ def test_each_printed_or_ablated_variant(params, flag, hand_flag):
     p = params.replace(**{flag: False})
     for j, (contact, inputs) in enumerate((((0.0, 0.0), _free_inputs(params)), ((1.0, 0.0), _contact_inputs(params)),
                                            ((0.0, 0.0), _contact_inputs(params, F_e_x=12.0)))):
-        s = _settled(p, _state(p, np.random.default_rng(8), contact=contact), inputs)
+        s = _settled(p, _state(p, np.random.default_rng(8), contact=contact), inputs, **{hand_flag: False})
         out = _check(p, s, inputs, **{hand_flag: False})
         assert j > 0 or flag == "learn" or np.all(np.abs(out["nn2"]) > 1e-3)  # network 2 is not switched off
 
@@ -223,27 +231,47 @@ def test_pure_sign_robust_term_is_zero_at_zero():
     np.testing.assert_allclose(np.asarray(ctrl.robust_term(20.0, np.array([0.003, -0.004]), 0.05, True)), [1.2, -1.6])
 
 
+def test_switches_fade_the_reference_velocity_and_the_exit_error(params):
+    """D24: after an entry Ẋ_ref,x = e^{-t/τ_s} ẋ_r; after an exit Ẋ_ref,x = (1 - e^{-t/τ_s}) ẋ_r and
+    E*_x = e_x - e_x|exit e^{-t/τ_s}, so ẑ1 does not jump; τ_s = 0.02 s (docs/parameters.md)."""
+    assert float(params.tau_switch) == 0.02
+    s = _state(params, np.random.default_rng(9)).replace(blend=np.zeros(2), x_offset=np.zeros(2))
+    X_r, dX_r, F_d, q, x2h, x3h, _ = _contact_inputs(params)
+    s, _, out = ctrl.step(params, s, X_r, dX_r, F_d, q, x2h, x3h, np.array([12.0, 0.0]), DT)  # entry
+    assert float(out["contact"][0]) == 1.0 and float(s.blend[0]) == pytest.approx(np.exp(-DT / 0.02))
+    for k in range(1, 11):
+        s, _, out = ctrl.step(params, s, X_r, dX_r, F_d, q, x2h, x3h, np.array([12.0, 0.0]), DT)
+    assert float(s.blend[0]) == pytest.approx(np.exp(-11 * DT / 0.02), rel=1e-12)
+    X_out = X_r - np.array([0.05, 0.0])  # the reference leaves the wall: exit
+    e_exit = X_out[0] - fk(robot_dict(params.robot), q)[0]
+    s, _, out = ctrl.step(params, s, X_out, dX_r, F_d, q, x2h, x3h, np.array([12.0, 0.0]), DT)
+    assert float(out["contact"][0]) == 0.0 and float(out["E_star"][0]) == pytest.approx(0.0, abs=1e-15)
+    assert float(s.x_offset[0]) == pytest.approx(e_exit * np.exp(-DT / 0.02), rel=1e-12)
+    dXh = jac(robot_dict(params.robot), q) @ x2h
+    assert float(out["z1"][0]) == pytest.approx(-dXh[0], rel=1e-12)  # neither ẋ_r nor the exit error at once
+    s, _, out = ctrl.step(params, s, X_out, dX_r, F_d, q, x2h, x3h, np.array([12.0, 0.0]), DT)
+    b = np.exp(-DT / 0.02)
+    assert float(out["E_star"][0]) == pytest.approx(e_exit * (1 - b), rel=1e-9)
+    assert float(out["z1"][0]) == pytest.approx((1 - b) * dX_r[0] - dXh[0] + 10.0 * e_exit * (1 - b), rel=1e-9)
+
+
 def test_init_is_zero_weights_free_mode(params):
     s = ctrl.init(params, 2, 20)
     assert np.asarray(s.W1).shape == (20, 2) and np.asarray(s.W2).shape == (20, 2)
-    for leaf in (s.W1, s.W2, s.contact, s.f_offset, s.s_prev, s.ds, s.started):
+    for leaf in (s.W1, s.W2, s.contact, s.f_offset, s.s_prev, s.ds, s.started, s.x_offset, s.blend):
         assert np.all(np.asarray(leaf) == 0.0)
     s2 = params.init(2, 20)
     assert np.asarray(s2.W1).shape == (20, 2)
 
 
 def test_hand_built_params_default_to_the_corrected_scheme():
-    """A ControllerParams / ObserverParams made without the flags is the corrected, learning,
-    robust scheme (what ``build`` makes with the default ``fixes.*``)."""
+    """A ControllerParams made without the flags is the corrected, learning, robust scheme (what
+    ``build`` makes with the default ``fixes.*``)."""
     import dataclasses
-
-    from anic import observer as obs
 
     c = {f.name: f.default for f in dataclasses.fields(ctrl.ControllerParams) if f.metadata.get("static")}
     assert c == dict(w2_sign=True, coupling_term=True, ref_velocity_contact=True, force_ramp=True, boundary_layer=True,
-                     learn=True, robust=True)
-    o = {f.name: f.default for f in dataclasses.fields(obs.ObserverParams) if f.metadata.get("static")}
-    assert o == dict(motor_model=True, update_law=True, learn=True, scaled_inputs=False)
+                     bumpless_switch=True, learn=True, robust=True)
 
 
 def test_robust_terms_have_finite_gradients_at_zero():

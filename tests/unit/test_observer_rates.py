@@ -18,7 +18,10 @@ DT = 1e-3
 
 @pytest.fixture(scope="module")
 def params():
-    return anic.build(anic.resolve("case1")).observer
+    """Case 1's observer with Table 1's raw network input (the scaled one is a parameter below)."""
+    p = anic.build(anic.resolve("case1")).observer
+    assert p.scaled_inputs  # the default since D23
+    return p.replace(scaled_inputs=False)
 
 
 def _state(rng):
@@ -125,3 +128,11 @@ def test_weight_law_has_a_finite_gradient_where_the_output_error_vanishes(params
         p = params.replace(update_law=up)
         g = jax.grad(lambda x1: jnp.sum(obs.rates(p, s.replace(x1=x1), q, jnp.zeros(2), jnp.zeros(2))[0].W))(q)
         assert np.all(np.isfinite(np.asarray(g))), up
+
+
+def test_hand_built_params_default_to_the_corrected_scheme():
+    """An ObserverParams made without the flags is the corrected, learning observer of D2, D3, D23."""
+    import dataclasses
+
+    o = {f.name: f.default for f in dataclasses.fields(obs.ObserverParams) if f.metadata.get("static")}
+    assert o == dict(motor_model=True, update_law=True, learn=True, scaled_inputs=True)

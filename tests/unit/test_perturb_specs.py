@@ -34,6 +34,9 @@ def test_accepted(text, key, index, op, dist, args):
     ("plant.actual.m1*=uniform(1)", ["uniform takes 2 arguments (lo, hi), got 1"]),
     ("plant.actual.m1*=normal(1, 2, 3)", ["normal takes 2 arguments (mean, std) or 4 (mean, std, lo, hi), got 3"]),
     ("plant.actual.m1*=uniform(2, 1)", ["needs lo < hi, got lo = 2, hi = 1"]),
+    ("plant.actual.m1*=uniform(1, 1)", ["needs lo < hi, got lo = 1, hi = 1"]),
+    ("plant.actual.m1*=normal(0, 0)", ["needs std > 0, got 0"]),
+    ("plant.actual.m1*=normal(0, 1, 0.5, 0.5)", ["needs lo < hi, got lo = 0.5, hi = 0.5"]),
     ("plant.actual.m1*=normal(0, -1)", ["needs std > 0, got -1"]),
     ("plant.actual.m1*=normal(0, 1, 1, -1)", ["needs lo < hi, got lo = 1, hi = -1"]),
     ("plant.actual.m1*=normal(100, 1, 0, 1)", ["holds", "of normal(100, 1)", "nearer the mean"]),
@@ -50,6 +53,14 @@ def test_rejected_with_a_message_naming_the_value(text, needles):
     assert e.value.key == text and "\n" not in msg
     for n in needles:
         assert n in msg, (n, msg)
+
+
+def test_a_parsed_spec_is_immutable():
+    import dataclasses
+
+    s = perturb.parse_spec("plant.actual.m1*=uniform(0, 1)")
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        s.args = (0.0, 2.0)
 
 
 def test_a_spec_must_be_a_string():
