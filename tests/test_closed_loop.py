@@ -133,3 +133,59 @@ def test_all_fixes_are_listed_in_the_deviations_page():
     page = (Path(__file__).parents[1] / "docs" / "paper-deviations.md").read_text()
     for fix in FIXES:
         assert f"`fixes.{fix}`" in page, fix
+
+
+# --------------------------------------------------------------------------- every adaptive law in closed loop
+
+def _run_built(source, overrides, **build_flags):
+    """A 20 s run of ``source`` with the engine's ablation flags (anic.build)."""
+    from anic import build, run, resolve
+
+    cfg = resolve(source, {"simulation.duration": 20.0, **overrides})
+    return run(config=cfg, model=build(cfg, **build_flags))
+
+
+def _z2_rms(r):
+    s = r.signals
+    late = s["t"] >= 1.0
+    return float(np.sqrt(np.mean(np.sum(s["z2"][late] ** 2, axis=1))))
+
+
+def test_the_observer_network_learns_an_unknown_payload():
+    """W_o (Eqs. 25, 34 with D3, D23): on the payload preset (2 kg unknown, link masses ±50 %) the
+    learning network removes the velocity-estimate bias that the law switched off leaves."""
+    on = _run_built("case1_payload", {}).metrics
+    off = _run_built("case1_payload", {}, observer_learn=False).metrics
+    assert on["rms_vel_obs_err_rad_s"] < 0.25 * off["rms_vel_obs_err_rad_s"]
+    assert on["rms_pos_err_free_m"] < 0.25 * off["rms_pos_err_free_m"]
+
+
+#: W1 at 100x Table 1's rate with a tenth of K_c1, fed the true states (so that only W1 can remove
+#: the payload's gravity): the setting in which the controller network has something to learn
+W1_LEARNS = {"controller.K_c1": [50.0, 50.0], "controller.k_W1": 20.0, "controller.k_W2": 0.0}
+
+
+def test_controller_network_1_learns_an_unknown_payload():
+    """W1 (Eq. 56): the payload's weight becomes Ŵ1ᵀφ1 (~20 N) and the free-space error falls 4x;
+    with the law switched off (rate 0) it stays."""
+    on = _run_built("case1_payload", W1_LEARNS, true_states=True).metrics
+    off = _run_built("case1_payload", {**W1_LEARNS, "controller.k_W1": 0.0}, true_states=True).metrics
+    assert on["max_abs_nn1_N"] > 10.0 and off["max_abs_nn1_N"] == 0.0
+    assert on["rms_pos_err_free_m"] < 0.3 * off["rms_pos_err_free_m"]
+
+
+#: W2 at 100x Table 1's rate against a motor the controller misjudges (R and K_B 1.5-2x the nominal)
+#: with a weak current loop (K_c2 = 2 V/A), true states: what W2 can learn is the voltage mismatch
+W2_LEARNS = {"controller.K_c2": [2.0, 2.0], "plant.actual.R": [3.2, 3.2], "plant.actual.K_B": [1.5, 1.5],
+             "controller.k_W2": 15.0}
+
+
+def test_controller_network_2_learns_a_motor_mismatch():
+    """W2 (Eq. 71 with D4): the current-tracking error ẑ2 falls by a quarter against the law switched
+    off; with the printed sign of the law (D4 reverted) it grows instead."""
+    on = _run_built("case1", W2_LEARNS, true_states=True)
+    off = _run_built("case1", {**W2_LEARNS, "controller.k_W2": 0.0}, true_states=True)
+    printed = _run_built("case1", {**W2_LEARNS, "fixes.w2_sign": False}, true_states=True)
+    assert on.metrics["max_abs_nn2_V"] > 5.0
+    assert _z2_rms(on) < 0.85 * _z2_rms(off)
+    assert _z2_rms(printed) > 1.2 * _z2_rms(off)
