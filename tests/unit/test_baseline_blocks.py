@@ -84,6 +84,18 @@ def _inputs(cfg, contact):
         np.array([47.0, 0.0]) if contact else np.array([5.0, 1.0])
 
 
+I_CUR = np.array([0.4, -0.3])  # the current loop's integral [V] in the test states
+
+
+def _hand_inner_loop(P, rd, q, x2, x3, a, F_ff):
+    """Computed torque on the nominal model, I_ref = τ/K_T0 and the PI current loop with
+    feedforward (module docstring of anic.baselines): returns (I_ref, u)."""
+    J = jac(rd, q)
+    tau = mass(rd, q) @ np.linalg.solve(J, a - jac_dot(rd, q, x2) @ x2) + coriolis(rd, q, x2) @ x2 + gravity(rd, q) + J.T @ F_ff
+    I_ref = tau / P["motor"]["K_T"]
+    return I_ref, P["motor"]["R"] * I_ref + P["motor"]["K_B"] * x2 + P["K_pI"] * (I_ref - x3) + I_CUR
+
+
 @pytest.mark.parametrize("contact", [False, True])
 def test_impedance_ct_step(cfg, contact):
     c, _ = bl.impedance_ct(cfg)
@@ -100,10 +112,7 @@ def test_impedance_ct_step(cfg, contact):
     ddX = (dX_r - np.array([0.19, -0.16])) / DT
     D = free * P["D_d"] + cm * P["D_c"]
     a = free * ddX + (D * de + free * P["K_d"] * e + np.array([3.0, -1.0]) + cm * e_f - free * F_e) / P["M_d"]
-    J = jac(rd, q)
-    tau = mass(rd, q) @ np.linalg.solve(J, a - jac_dot(rd, q, x2) @ x2) + coriolis(rd, q, x2) @ x2 + gravity(rd, q) + J.T @ F_e
-    I_ref = tau / P["motor"]["K_T"]
-    want_u = P["motor"]["R"] * I_ref + P["motor"]["K_B"] * x2 + P["K_pI"] * (I_ref - x3) + np.array([0.4, -0.3])
+    I_ref, want_u = _hand_inner_loop(P, rd, q, x2, x3, a, F_e)
     np.testing.assert_allclose(np.asarray(u), want_u, rtol=1e-7)
     np.testing.assert_allclose(np.asarray(new.i_task), [3.0, -1.0] + DT * (free * P["K_I"] * e + cm * P["K_fi"] * e_f), rtol=1e-10)
     np.testing.assert_allclose(np.asarray(new.i_cur), [0.4, -0.3] + DT * P["K_iI"] * (I_ref - x3), rtol=1e-7)
@@ -136,10 +145,7 @@ def test_hybrid_pi_step(cfg, contact):
     a_p = ddX + P["k_v"] * de + P["k_p"] * e + ip
     F_cmd = F_ref + P["K_pf"] * e_f + iF
     a = S * a_p - cm * P["K_vf"] * (J @ x2)
-    tau = mass(rd, q) @ np.linalg.solve(J, a - jac_dot(rd, q, x2) @ x2) + coriolis(rd, q, x2) @ x2 + gravity(rd, q) \
-        + J.T @ (S * F_e + cm * F_cmd)
-    I_ref = tau / P["motor"]["K_T"]
-    want_u = P["motor"]["R"] * I_ref + P["motor"]["K_B"] * x2 + P["K_pI"] * (I_ref - x3) + np.array([0.4, -0.3])
+    I_ref, want_u = _hand_inner_loop(P, rd, q, x2, x3, a, S * F_e + cm * F_cmd)
     np.testing.assert_allclose(np.asarray(u), want_u, rtol=1e-7)
     np.testing.assert_allclose(np.asarray(new.i_pos), ip + DT * S * P["k_i"] * e, rtol=1e-10)
     np.testing.assert_allclose(np.asarray(new.i_force), iF + DT * cm * P["K_if"] * e_f, rtol=1e-10)
