@@ -153,13 +153,13 @@ def run_module(module: str, copy: Path, timeout: float, log) -> list[dict]:
         mu = item["mutations"][0]
         if res["worker_outcome"] == "skipped":
             continue
-        rows.append(_row(module, mu, res, copy))
+        rows.append(_row(module, mu, res))
     log(f"{module}: {len(rows)} mutants in {time.time() - t0:.0f} s, "
         f"{sum(r['outcome'] == 'survived' for r in rows)} survived")
     return rows
 
 
-def _row(module: str, mu: dict, res: dict, copy: Path) -> dict:
+def _row(module: str, mu: dict, res: dict) -> dict:
     diff = res.get("diff") or ""
     minus = [ln[1:] for ln in diff.splitlines() if ln.startswith("-") and not ln.startswith("---")]
     plus = [ln[1:] for ln in diff.splitlines() if ln.startswith("+") and not ln.startswith("+++")]

@@ -19,7 +19,6 @@ chunking, the order of the runs or the other specs.
 
 from __future__ import annotations
 
-import difflib
 import math
 import re
 import statistics
@@ -28,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from .config import SCHEMA, ConfigError
+from .config import SCHEMA, ConfigError, _unknown as unknown_key
 
 __all__ = ["Spec", "parse_spec", "perturbable", "sample_run", "parameter_columns"]
 
@@ -48,8 +47,7 @@ _SYNTAX = "expected KEY*=DIST, KEY+=DIST or KEY=DIST with DIST uniform(lo, hi), 
 def perturbable(key: str) -> str | None:
     """None if ``key`` may be perturbed, else why not (float or float-list scenario keys only)."""
     if key not in SCHEMA:
-        hint = difflib.get_close_matches(key, SCHEMA.keys(), n=1, cutoff=0.6)
-        return "unknown key" + (f" (did you mean `{hint[0]}`?)" if hint else "; `anic config case1` lists every key")
+        return unknown_key(key).problem  # the scenario's own message (a near miss, or a renamed key)
     f, d = SCHEMA[key], SCHEMA[key].default
     if key.startswith("montecarlo."):
         return "the montecarlo.* keys define the study, they cannot be perturbed"

@@ -64,7 +64,9 @@ class RealtimeController:
             os2, _ = m.observer.step(os_, q, u, F_e, m.dt)
             x2 = ravel_pytree((os2, cs2))[0]
             small = jnp.concatenate([os2.x1, os2.x2, os2.x3, u])
-            ok = jnp.all(jnp.isfinite(x2)) & jnp.all(jnp.isfinite(u)) & jnp.all(jnp.abs(small) <= m.max_state)
+            # as the loop's engine._healthy: every state finite, observer states and u within the bound
+            # (a NaN or infinite u fails the bound too)
+            ok = jnp.all(jnp.isfinite(x2)) & jnp.all(jnp.abs(small) <= m.max_state)
             bad = failed | ~ok
             info = {k_: out[k_] for k_ in ("X_r", "dX_r", "F_d", "F_ref", "contact")}
             return jnp.where(bad, x, x2), jnp.where(bad, 0.0, u), bad, info

@@ -149,14 +149,11 @@ def test_free_space_sample_inside_the_boundary_layer(params):
     s = _state(params, np.random.default_rng(2))
     s = s.replace(s_prev=np.zeros(2), ds=np.zeros(2))
     inputs = list(_free_inputs(params, scale=0.05))
-    rd = robot_dict(params.robot)
-    q = inputs[3]
     # pick x̂3 near α so that ||ẑ2|| < ε2: α from the hand model, then offset by 0.3 A
     _, _, o = hand_step(params, s, *inputs)
     inputs[5] = inputs[5] - o["z2"] + np.array([0.3, -0.2])
     out = _check(params, s, tuple(inputs))
     assert np.linalg.norm(out["z1"]) < float(params.eps1) and np.linalg.norm(out["z2"]) < float(params.eps2)
-    assert fk(rd, q) is not None
 
 
 def test_first_sample_has_no_derivative_estimate(params):

@@ -5,7 +5,6 @@ computed by hand, and the windows pinned to docs/metrics.md."""
 from __future__ import annotations
 
 import pathlib
-import re
 
 import jax
 import jax.numpy as jnp

@@ -57,7 +57,7 @@ def test_distributions_are_the_documented_ones():
     rng = np.random.default_rng(0)
     n = 4000
     crit = 1.95 / math.sqrt(n)  # Kolmogorov-Smirnov at 0.1 %
-    u = mc.parse_spec("x.y=uniform(-0.2, 0.6)".replace("x.y", "plant.actual.m1")).draw(rng, n)
+    u = mc.parse_spec("plant.actual.m1=uniform(-0.2, 0.6)").draw(rng, n)
     assert u.min() >= -0.2 and u.max() < 0.6
     assert _ks(u, lambda v: (v + 0.2) / 0.8) < crit
     nd = statistics.NormalDist(0.1, 0.3)

@@ -64,9 +64,8 @@ def test_voltage_limit_clips_symmetrically():
 @pytest.mark.parametrize("d", [1, 3])
 def test_a_delay_of_d_samples_applies_the_voltage_computed_d_samples_before(d):
     """Through engine.control_step: u applied at sample k is the command of sample k - d (0 before)."""
-    m0 = engine.build(anic.resolve("case1", {"simulation.duration": 0.01}))
     m = engine.build(anic.resolve("case1", {"simulation.duration": 0.01, "actuator.delay_samples": d}))
-    state0, state = engine.init_state(m0), engine.init_state(m)
+    state = engine.init_state(m)
     applied, commanded = [], []
     for k in range(8):
         # the commanded voltage of sample k given the delayed loop's own state
@@ -79,7 +78,6 @@ def test_a_delay_of_d_samples_applies_the_voltage_computed_d_samples_before(d):
         want = commanded[k - d] if k >= d else np.zeros(2)
         np.testing.assert_allclose(applied[k], want, rtol=1e-12, atol=1e-12)
     assert np.max(np.abs(commanded[0])) > 1.0  # the commands are not trivially zero
-    del state0
 
 
 def test_small_limits_and_counts_switch_the_options_on():
