@@ -14,13 +14,13 @@ import re
 from pathlib import Path
 
 import anic
-from anic.config import TABLE1_OBSERVER
+from anic.config import RELEASE_02
 
 ROOT = Path(__file__).resolve().parents[1]
 BEGIN, END = "<!-- headline:begin -->", "<!-- headline:end -->"
 
 #: the 0.2.0 defaults, for the "before" column
-RELEASE_02 = {**TABLE1_OBSERVER, "fixes.bumpless_switch": False}
+
 
 ROWS = [  # (metric, label, scale, unit, digits)
     ("rms_pos_err_free_m", "free-space position error RMS (t ≥ 2 s)", 1e3, "mm", 1),

@@ -13,12 +13,12 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 import anic  # noqa: E402
-from anic.config import TABLE1_OBSERVER  # noqa: E402
+from anic.config import RELEASE_02  # noqa: E402
 
 LIMITS = {"actuator.voltage_limit": 48.0, "sensors.encoder_counts": 65536, "sensors.force_noise_std": 0.5,
           "actuator.delay_samples": 1}
 #: the 0.2 release's defaults (Table 1's observer network settings, abrupt switches)
-RELEASE_02 = {**TABLE1_OBSERVER, "fixes.bumpless_switch": False}
+
 RUNS = [
     ("defaults, ideal", "case1", {}),
     ("±48 V", "case1", {"actuator.voltage_limit": 48.0}),

@@ -109,8 +109,10 @@ def test_anic_with_hgo_diverges_with_the_papers_gains(cfg10):
 
 def test_anic_with_hgo_runs_with_a_lower_velocity_gain(cfg10):
     """K_c1 = 10 N s/m (instead of 500): bounded, tracks to ~2 cm and regulates to ~5 N
-    (measured 18.5 mm, 4.6 N RMS, 10.6 N max, 93 V on this 10-s run)."""
-    cfg = dict(cfg10, **{"controller.K_c1": [10.0, 10.0]})
+    (measured 17 mm, 4.7 N RMS, 10.5 N max, 31 V on this 10-s run). The force integral of D25 needs
+    k_I below K_c1/m_x (the contact loop's Routh bound): with K_c1 = 10 it is switched off (at
+    k_I = 20 1/s this run reaches 97 N RMS; docs/paper-deviations.md, D25)."""
+    cfg = dict(cfg10, **{"controller.K_c1": [10.0, 10.0], "controller.force_integral": 0.0})
     met, _, _ = _metrics(B.build_baseline(cfg, "anic_hgo"))
     assert not met["diverged"] and _finite(met)
     assert met["contact_entries"] == 1

@@ -88,11 +88,15 @@ def test_classical_baselines_with_a_current_sensor(case1_all):
     assert case1_all["anic_hgo"].metrics["diverged"]
 
 
-def test_stiff_wall_defeats_the_papers_contact_gain():
-    """Λ_x K_e = 0.1 m/(N s) x 20 kN/m = 2000 1/s: the force loop is too fast for 1 ms, even with true states."""
-    res = compare("case1_stiff_wall", SHORT, only="anic,anic_true_states")
-    for r in res.values():
+def test_stiff_wall_defeats_the_papers_contact_gain_without_d25():
+    """Without D25, Λ_x K_e = 0.1 m/(N s) x 20 kN/m = 2000 1/s: the force loop is too fast for 1 ms,
+    even with true states; with D25 (the default) the same entries regulate the wall."""
+    off = compare("case1_stiff_wall", {**SHORT, "fixes.stiffness_adaptation": False}, only="anic,anic_true_states")
+    for r in off.values():
         assert r.metrics["rms_force_err_contact_N"] > 10.0
+    on = compare("case1_stiff_wall", SHORT, only="anic,anic_true_states")
+    for r in on.values():
+        assert r.metrics["rms_force_err_contact_N"] < 1.0
 
 
 def test_cli_compare_writes_table_figures_and_run_dirs(tmp_path, capsys):

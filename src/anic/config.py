@@ -125,12 +125,16 @@ FIXES: dict[str, str] = {
     "ref_velocity_contact": "reference velocity set to zero along constrained axes in contact (Eqs. 42-44)",
     "force_ramp": "force reference starts from the measured force at contact entry and decays to F_d (Eq. 43)",
     "boundary_layer": "robust terms z/max(|z|, eps) instead of z/|z| (Eqs. 55, 70)",
+    "stiffness_adaptation": "the contact loop scales with an online wall-stiffness estimate, integrates the force error, and switches at the contact point x_e + F_d/K_e_hat (D25)",
     "bumpless_switch": "at a contact entry or exit the reference velocity of the mode left fades out over controller.tau_switch, and at an exit so does the position error (Eq. 43)",
 }
 
 #: Table 1's observer network settings (the 0.2 default before D23), kept by ``--variant as_printed``
 #: and the compare entry ``anic_table1_rate``.
 TABLE1_OBSERVER = {"observer.inputs": "raw", "observer.k_W": 0.2}
+
+#: The settings of release 0.2 on top of 0.3's schema: the findings measured with them are kept as tests.
+RELEASE_02 = {**TABLE1_OBSERVER, "fixes.bumpless_switch": False, "fixes.stiffness_adaptation": False}
 
 #: Keys of earlier releases that were replaced: old key -> the message that says what to use.
 RENAMED = {
@@ -160,7 +164,8 @@ SCHEMA: dict[str, Field] = {
     "plant.disturbance.scale": Field(1.0, "-", "common factor on tau_d and u_e", _nonneg),
     # --- environment ------------------------------------------------------------------
     "environment.x_e": Field(1.3, "m", "wall position along x; F_e = K_e (x - x_e) for x >= x_e (Step 1)", None),
-    "environment.K_e": Field(2000.0, "N/m", "wall stiffness (Step 1)", _pos),
+    "environment.K_e": Field(2000.0, "N/m", "wall stiffness (Step 1); the controller is told controller.K_e_nominal", _pos),
+    "environment.B_e": Field(0.0, "N s/m", "wall damping: F_e = max(K_e p + B_e p_dot, 0) for penetration p > 0 (ours; 0 in the paper)", _nonneg),
     # --- reference --------------------------------------------------------------------
     "reference.path": Field("circle", "-", "task-space path: circle (Cases 1-2) or lemniscate (Case 3, Eq. 87)", None, ("circle", "lemniscate")),
     "reference.circle.amplitude": Field(1.6, "m", "X_r = A [sin(w t + p1), sin(w t + p2)]", _pos),
@@ -191,7 +196,7 @@ SCHEMA: dict[str, Field] = {
     "observer.inputs": Field("scaled", "-", "network input: scaled (angles wrapped to ±pi and divided by pi, velocities / 2 rad/s, currents / 10 A; D23) or raw (x1, x̂2, x̂3) as in Table 1", None, ("raw", "scaled")),
     # --- controller (Sec. 4, Steps 3-4) ---------------------------------------------------
     "controller.Lambda_free": Field([10.0, 10.0], "1/s", "Lambda in free space (Eq. 42, Step 3)", _pos2),
-    "controller.Lambda_contact": Field([0.1, 10.0], "m/(N s) on x, 1/s on y", "Lambda in contact (Eq. 42, Step 3)", _pos2),
+    "controller.Lambda_contact": Field([0.1, 10.0], "m/(N s) on x, 1/s on y", "Lambda in contact (Eq. 42, Step 3); with fixes.stiffness_adaptation it acts as Lambda_x K_e_nominal / K_e_hat (D25)", _pos2),
     "controller.K_c1": Field([500.0, 500.0], "N s/m", "K_c1 in the virtual control alpha (Eq. 50)", _pos2),
     "controller.K_c2": Field([15.0, 15.0], "V/A", "K_c2 in the voltage law (Eq. 64)", _pos2),
     "controller.rho_c1": Field(20.0, "N", "robust gain rho_c1 (Eq. 55)", _nonneg),
@@ -205,6 +210,9 @@ SCHEMA: dict[str, Field] = {
     "controller.tau_force": Field(0.05, "s", "decay time of the force-reference offset after contact entry (fixes.force_ramp)", _pos),
     "controller.tau_phi": Field(0.01, "s", "filter time constant of the derivative inside phi_alpha (Eq. 62)", _pos),
     "controller.tau_switch": Field(0.02, "s", "fade time of the reference velocity and the exit position error at a mode switch (fixes.bumpless_switch, D24)", _pos),
+    "controller.K_e_nominal": Field(2000.0, "N/m", "the wall stiffness the controller is told (the plant's is environment.K_e); the start of its estimate (fixes.stiffness_adaptation, D25)", _pos),
+    "controller.tau_stiffness": Field(0.05, "s", "averaging time of the wall-stiffness estimate (fixes.stiffness_adaptation, D25)", _pos),
+    "controller.force_integral": Field(20.0, "1/s", "integral gain of the force error in contact, z1_x = -x_dot + Lambda_x (e_f + k_I int e_f) (fixes.stiffness_adaptation, D25)", _nonneg),
     # --- actuators and sensors (realism options; all off in the paper's presets) ---------
     "actuator.voltage_limit": Field(0.0, "V", "saturate each armature voltage to +-limit (0 = unlimited)", _nonneg),
     "actuator.current_limit": Field(0.0, "A", "drive current limit: the voltage is cut back so |I| <= limit (0 = unlimited)", _nonneg),

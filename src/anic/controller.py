@@ -56,15 +56,18 @@ class ControllerParams:
     tau_force: float
     tau_phi: float
     tau_switch: float
+    tau_stiffness: float
+    force_integral: float
     net1: RBF
     net2: RBF
-    wall: Wall  # the controller's knowledge of the wall position x_e
+    wall: Wall  # the controller's knowledge of the wall: its position x_e and the nominal stiffness K_e
     w2_sign: bool = static(True)
     coupling_term: bool = static(True)
     ref_velocity_contact: bool = static(True)
     force_ramp: bool = static(True)
     boundary_layer: bool = static(True)
     bumpless_switch: bool = static(True)
+    stiffness_adaptation: bool = static(True)
     learn: bool = static(True)
     robust: bool = static(True)
 
@@ -87,11 +90,23 @@ class ControllerState:
     started: object  # 0 before the first sample, then 1
     x_offset: object  # the position error at the latest exit, fading [m] (fixes.bumpless_switch)
     blend: object  # share of the left mode's reference velocity, 1 at a switch, fading (fixes.bumpless_switch)
+    k_num: object  # running mean of F_e pen (N m) while pressing (fixes.stiffness_adaptation)
+    k_den: object  # running mean of pen^2 (m^2)
+    f_int: object  # integral of the force error since the latest entry (N s)
 
 
 def init(p: ControllerParams, n: int, n_nodes: int) -> ControllerState:
     z = jnp.zeros(n)
-    return ControllerState(jnp.zeros((n_nodes, n)), jnp.zeros((n_nodes, n)), z, z, z, z, jnp.zeros(()), z, z)
+    return ControllerState(jnp.zeros((n_nodes, n)), jnp.zeros((n_nodes, n)), z, z, z, z, jnp.zeros(()), z, z, z, z, z)
+
+
+#: prior weight of the nominal stiffness in the estimate, as a squared penetration [m^2]
+K_PRIOR = 1e-10
+
+
+def stiffness_estimate(p: ControllerParams, s: ControllerState):
+    """K̂_e = (mean(F_e pen) + w0 K_e,nom) / (mean(pen^2) + w0), per task axis [N/m]."""
+    return (s.k_num + K_PRIOR * p.wall.K_e) / (s.k_den + K_PRIOR)
 
 
 def robust_term(rho, z, eps, boundary_layer: bool):
@@ -110,7 +125,14 @@ def step(p: ControllerParams, s: ControllerState, X_r, dX_r, F_d, q, x2h, x3h, F
     Jinv = inv(J)
     dXh = J @ x2h
 
-    contact, entered = update_mode(s.contact, F_e, X_r, p.wall)
+    if p.stiffness_adaptation:
+        K_hat = stiffness_estimate(p, s)
+        scale = p.wall.K_e / K_hat
+        contact, entered = update_mode(s.contact, F_e, X_r, p.wall, X, dX_r, F_d)
+    else:
+        K_hat = jnp.full_like(F_d, p.wall.K_e)
+        scale = jnp.ones_like(F_d)
+        contact, entered = update_mode(s.contact, F_e, X_r, p.wall)
     if p.force_ramp:
         offset = jnp.where(entered > 0.5, F_e - F_d, s.f_offset)
     else:
@@ -125,9 +147,10 @@ def step(p: ControllerParams, s: ControllerState, X_r, dX_r, F_d, q, x2h, x3h, F
     else:
         blend = x_off = jnp.zeros_like(E)
     E_star = jnp.where(in_c, F_ref - F_e, E - x_off)
-    Lam = jnp.where(in_c, p.Lambda_contact, p.Lambda_free)
+    f_int = jnp.where(in_c & (entered < 0.5), s.f_int + dt * (F_ref - F_e), 0.0) if p.stiffness_adaptation else s.f_int
+    Lam = jnp.where(in_c, p.Lambda_contact * scale, p.Lambda_free)
     dX_ref = jnp.where(in_c, blend * dX_r, (1.0 - blend) * dX_r) if p.ref_velocity_contact else dX_r
-    z1 = (dX_ref - dXh) + Lam * E_star
+    z1 = (dX_ref - dXh) + Lam * (E_star + jnp.where(in_c, p.force_integral * f_int, 0.0))
 
     phi1 = features(p.net1, jnp.concatenate([X, dXh, E_star]))
     nn1 = output(s.W1, phi1)
@@ -158,13 +181,26 @@ def step(p: ControllerParams, s: ControllerState, X_r, dX_r, F_d, q, x2h, x3h, F
         s.W1 + dt * dW1,
         s.W2 + dt * dW2,
         contact,
-        offset * jnp.exp(-dt / p.tau_force),
+        offset * jnp.exp(-dt / (p.tau_force * jnp.sqrt(jnp.maximum(scale, 1.0)))),
         s_val,
         ds,
         jnp.ones(()),
         x_off * jnp.exp(-dt / p.tau_switch),
         blend * jnp.exp(-dt / p.tau_switch),
+        *_stiffness_update(p, s, X, F_e, dt),
+        f_int,
     )
-    out = dict(z1=z1, z2=z2, alpha=alpha, contact=contact, F_ref=F_ref, E_star=E_star,
+    out = dict(z1=z1, z2=z2, alpha=alpha, contact=contact, F_ref=F_ref, E_star=E_star, K_hat=K_hat,
                nn1=nn1, nn2=nn2, phi_alpha=phi_alpha, u_c1=u_c1, u_c2=u_c2)
     return new, u, out
+
+
+def _stiffness_update(p: ControllerParams, s: ControllerState, X, F_e, dt):
+    """Running means of F_e pen and pen^2 with time constant τ_K while the arm presses (F_e > 0,
+    pen = x - x_e > 0); held otherwise."""
+    pen = jnp.zeros_like(X).at[0].set(X[0] - p.wall.x_e)
+    pressing = (F_e > 0) & (pen > 0)
+    a = dt / p.tau_stiffness
+    num = jnp.where(pressing, s.k_num + a * (F_e * pen - s.k_num), s.k_num)
+    den = jnp.where(pressing, s.k_den + a * (pen * pen - s.k_den), s.k_den)
+    return num, den

@@ -90,7 +90,7 @@ def _motor(cfg, prefix="plant.nominal"):
 
 
 def _wall(cfg):
-    return Wall(_arr(cfg["environment.x_e"]), _arr(cfg["environment.K_e"]))
+    return Wall(_arr(cfg["environment.x_e"]), _arr(cfg["environment.K_e"]), _arr(cfg["environment.B_e"]))
 
 
 def _layer(rho, gain):
@@ -141,13 +141,14 @@ def build(cfg: dict[str, Any], *, observer_learn: bool = True, controller_learn:
     controller = ctrl.ControllerParams(
         robot=robot0, K_T=motor0.K_T,
         **{k: _arr(cfg[f"{c}.{k}"]) for k in ("Lambda_free", "Lambda_contact", "K_c1", "K_c2", "rho_c1", "rho_c2",
-                                              "k_W1", "k_W2", "delta_W1", "delta_W2", "tau_force", "tau_phi", "tau_switch")},
+                                              "k_W1", "k_W2", "delta_W1", "delta_W2", "tau_force", "tau_phi", "tau_switch",
+                                              "tau_stiffness", "force_integral")},
         eps1=_arr(_layer(cfg["controller.rho_c1"], cfg["controller.layer_gain1"])),
         eps2=_arr(_layer(cfg["controller.rho_c2"], cfg["controller.layer_gain2"])),
-        net1=net(3 * n), net2=net(6 * n), wall=wall,
+        net1=net(3 * n), net2=net(6 * n), wall=Wall(wall.x_e, _arr(cfg["controller.K_e_nominal"]), _arr(0.0)),
         w2_sign=fx["w2_sign"], coupling_term=fx["coupling_term"], ref_velocity_contact=fx["ref_velocity_contact"],
         force_ramp=fx["force_ramp"], boundary_layer=fx["boundary_layer"], bumpless_switch=fx["bumpless_switch"],
-        learn=controller_learn, robust=robust,
+        stiffness_adaptation=fx["stiffness_adaptation"], learn=controller_learn, robust=robust,
     )
     q0 = _arr(cfg["initial.q"])
     reference = ref_mod.Reference(
@@ -274,7 +275,7 @@ def control_step(m: Model, k, ps, os_, cs, aux, refs=None):
     ``refs`` are :func:`references` at t_k if already evaluated."""
     t = k * m.dt
     X = m.plant.robot.fk(ps.q)
-    F_e = wall_force(m.plant.wall, X)
+    F_e = wall_force(m.plant.wall, X, m.plant.robot.jacobian(ps.q) @ ps.dq)
     q_m, F_m, F_filt = sens.measure(m.sensors, aux["F_filt"], k, ps.q, F_e, m.dt)
     cs2, u_cmd, out = update(m, k, os_, cs, q_m, F_m, refs,
                              x2=ps.dq if m.true_states else None,

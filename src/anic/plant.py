@@ -72,8 +72,9 @@ def rhs(p: PlantParams, t, x: PlantState, u):
     """Time derivative of the plant state under voltage u (Eqs. 7-8)."""
     r = p.robot
     q, dq, i = x.q, x.dq, x.i
-    F_e = wall_force(p.wall, r.fk(q))
-    tau = torque(p.motor, i) - friction(p, dq) - p.disturbance.tau(t) - r.jacobian(q).T @ F_e
+    J = r.jacobian(q)
+    F_e = wall_force(p.wall, r.fk(q), J @ dq)
+    tau = torque(p.motor, i) - friction(p, dq) - p.disturbance.tau(t) - J.T @ F_e
     ddq = forward_dynamics(r, q, dq, tau)
     di = current_rate(p.motor, i, dq, u, p.disturbance.voltage(t))
     if p.actuator is not None:
@@ -123,12 +124,15 @@ def stored_energy(p: PlantParams, x: PlantState):
 def power_balance(p: PlantParams, t, x: PlantState, u):
     """Power terms in W: ``(supplied, dissipated, conversion)``.
 
-    supplied = u·I - u_e·I - τ_d·q̇; dissipated = R I² + τ_f·q̇;
+    supplied = u·I - u_e·I - τ_d·q̇; dissipated = R I² + τ_f·q̇ + (F_e - K_e p)·ẋ (the wall's damping);
     conversion = (K_T - K_B) I·q̇, the power an electromechanical conversion with
     K_T ≠ K_B (in SI) creates. dE/dt = supplied - dissipated + conversion.
     """
     i, dq = x.i, x.dq
     supplied = u @ i - p.disturbance.voltage(t) @ i - p.disturbance.tau(t) @ dq
-    dissipated = jnp.sum(p.motor.R * i**2) + friction(p, dq) @ dq
+    X, dX = p.robot.fk(x.q), p.robot.jacobian(x.q) @ dq
+    F_e = wall_force(p.wall, X, dX)
+    spring = p.wall.K_e * jnp.maximum(X[0] - p.wall.x_e, 0.0)
+    dissipated = jnp.sum(p.motor.R * i**2) + friction(p, dq) @ dq + (F_e[0] - spring) * dX[0]
     conversion = jnp.sum((p.motor.K_T - p.motor.K_B) * i * dq)
     return supplied, dissipated, conversion

@@ -1,8 +1,9 @@
-"""ANIC, one control sample (Eqs. 41-71, corrections D4, D5, D7, D8, D13-D15), at fixed states.
+"""ANIC, one control sample (Eqs. 41-71, corrections D4, D5, D7, D8, D13-D15, D24, D25), at fixed states.
 
 Every quantity of ``controller.step`` is compared with a NumPy evaluation of the equations
 (tests/unit/_hand.py for the arm): E*, ẑ1, α, φ_α, ẑ2, the coupling term, u, the robust terms,
-the W1 / W2 updates, the force reference at contact entry and its decay, and each printed
+the W1 / W2 updates, the force reference at contact entry and its decay, the wall-stiffness
+estimate, the scaled contact gain and the force integral (D25), and each printed
 variant a ``fixes.*`` flag selects. No simulation: these run in milliseconds."""
 
 from __future__ import annotations
@@ -22,11 +23,15 @@ def params():
     return anic.build(anic.resolve("case1")).controller
 
 
-def _state(p, rng, contact=(0.0, 0.0), started=1.0):
+def _state(p, rng, contact=(0.0, 0.0), started=1.0, K_hat=5000.0):
+    """A state mid-run: weights, a force offset, a derivative estimate, fades and a stiffness
+    estimate K̂_e = K_hat (running means of a 10 mm press) with 0.04 N s of force integral."""
     W1 = 0.8 * rng.standard_normal((20, 2))
     W2 = 0.8 * rng.standard_normal((20, 2))
+    pen2 = np.array([1e-4, 0.0])
     return ctrl.ControllerState(W1, W2, np.array(contact), np.array([1.7, 0.0]), np.array([3.0, -2.0]),
-                                np.array([2.0, -1.5]), np.array(started), np.array([0.004, 0.0]), np.array([0.3, 0.0]))
+                                np.array([2.0, -1.5]), np.array(started), np.array([0.004, 0.0]), np.array([0.3, 0.0]),
+                                K_hat * pen2, pen2, np.array([0.04, 0.0]))
 
 
 def _settled(p, s, inputs, **flags):
@@ -39,17 +44,26 @@ def _settled(p, s, inputs, **flags):
 
 
 def hand_step(p, s, X_r, dX_r, F_d, q, x2h, x3h, F_e, *, coupling_term=True, w2_sign=True, boundary=True,
-              ref_velocity_contact=True, force_ramp=True, bumpless=True, learn=True, robust=True):
+              ref_velocity_contact=True, force_ramp=True, bumpless=True, stiffness=True, learn=True, robust=True):
     """The ANIC sample written from the paper's equations (with our corrections where flagged)."""
     P, S = np_tree(p), np_tree(s)
     rd = robot_dict(p.robot)
     X, J = fk(rd, q), jac(rd, q)
     dXh = J @ x2h
     x_e = P["wall"]["x_e"]
-    # contact mode (D13): enter on F_e > 0 with x_r >= x_e, leave when x_r < x_e; y never constrained
+    K_nom = P["wall"]["K_e"]
+    # D25: K̂_e from the running means of F_e p and p² (prior weight 1e-10 m² on the nominal K_e)
+    K_hat = (S["k_num"] + 1e-10 * K_nom) / (S["k_den"] + 1e-10) if stiffness else np.full(2, K_nom)
+    scale = K_nom / K_hat
+    # contact mode (D13): enter on F_e > 0 with x_r >= x_e, leave when x_r < x_e; y never constrained;
+    # D25: leave when the reference withdraws (moves out, behind the arm); enter while it presses ahead of
+    # the arm, or while the arm presses harder than F_d and the reference moves in
     was = S["contact"][0] > 0.5
     beyond = X_r[0] >= x_e
-    now = beyond if was else (beyond and F_e[0] > 0)
+    withdraws = stiffness and dX_r[0] < 0 and X_r[0] < X[0]
+    enter = beyond and F_e[0] > 0 and (not stiffness or X_r[0] >= X[0] or (F_e[0] > F_d[0] and dX_r[0] >= 0))
+    leave = (not beyond) or withdraws
+    now = (not leave) if was else enter
     contact = np.array([1.0 if now else 0.0, 0.0])
     entered = now and not was
     offset = (F_e - F_d if entered else S["f_offset"]) if force_ramp else np.zeros(2)
@@ -62,9 +76,12 @@ def hand_step(p, s, X_r, dX_r, F_d, q, x2h, x3h, F_e, *, coupling_term=True, w2_
     else:
         blend, e_off = np.zeros(2), np.zeros(2)
     E_star = np.where(contact > 0.5, F_ref - F_e, E - e_off)  # Eq. (43)
-    Lam = np.where(contact > 0.5, P["Lambda_contact"], P["Lambda_free"])
+    # D25: the force integral since the entry, and Λ_x scaled by K_e,nom / K̂_e in contact
+    f_int = (np.where(contact > 0.5, S["f_int"] + DT * (F_ref - F_e), 0.0) if not entered else np.zeros(2)) if stiffness \
+        else S["f_int"]
+    Lam = np.where(contact > 0.5, P["Lambda_contact"] * scale, P["Lambda_free"])
     dX_ref = np.where(contact > 0.5, blend * dX_r, (1 - blend) * dX_r) if ref_velocity_contact else dX_r
-    z1 = dX_ref - dXh + Lam * E_star  # Eq. (44)
+    z1 = dX_ref - dXh + Lam * (E_star + np.where(contact > 0.5, P["force_integral"] * f_int, 0.0))  # Eq. (44), D25
     centers1, centers2, width = P["net1"]["centers"], P["net2"]["centers"], P["net1"]["width"]
     phi1 = rbf(np.concatenate([X, dXh, E_star]), centers1, width)
     nn1 = S["W1"].T @ phi1
@@ -97,11 +114,19 @@ def hand_step(p, s, X_r, dX_r, F_d, q, x2h, x3h, F_e, *, coupling_term=True, w2_
             dW2 = P["k_W2"] * (np.outer(phi2, z2) - P["delta_W2"] * S["W2"])
     else:
         dW1, dW2 = np.zeros_like(S["W1"]), np.zeros_like(S["W2"])
+    # D25: the running means move only while the tip presses the wall (F_e > 0, p > 0)
+    pen = np.array([X[0] - x_e, 0.0])
+    a = DT / P["tau_stiffness"]
+    pressing = (F_e > 0) & (pen > 0)
+    k_num = np.where(pressing, S["k_num"] + a * (F_e * pen - S["k_num"]), S["k_num"])
+    k_den = np.where(pressing, S["k_den"] + a * (pen**2 - S["k_den"]), S["k_den"])
+    tau_F = P["tau_force"] * np.sqrt(np.maximum(scale, 1.0))  # a softer wall gets a slower force ramp
     new = dict(W1=S["W1"] + DT * dW1, W2=S["W2"] + DT * dW2, contact=contact,
-               f_offset=offset * np.exp(-DT / P["tau_force"]), s_prev=s_val, ds=ds, started=1.0,
-               x_offset=e_off * np.exp(-DT / P["tau_switch"]), blend=blend * np.exp(-DT / P["tau_switch"]))
+               f_offset=offset * np.exp(-DT / tau_F), s_prev=s_val, ds=ds, started=1.0,
+               x_offset=e_off * np.exp(-DT / P["tau_switch"]), blend=blend * np.exp(-DT / P["tau_switch"]),
+               k_num=k_num, k_den=k_den, f_int=f_int)
     out = dict(z1=z1, z2=z2, alpha=alpha, contact=contact, F_ref=F_ref, E_star=E_star, nn1=nn1, nn2=nn2,
-               phi_alpha=phi_alpha, u_c1=u_c1, u_c2=u_c2)
+               phi_alpha=phi_alpha, u_c1=u_c1, u_c2=u_c2, K_hat=K_hat)
     return new, u, out
 
 
@@ -126,12 +151,13 @@ def _free_inputs(p, scale=1.0):
 
 
 def _contact_inputs(p, F_e_x=47.0):
-    """The reference beyond the wall, the tip pressing it."""
+    """The reference beyond the wall and 2 mm ahead of the tip, which presses it."""
     rd = robot_dict(p.robot)
     x_e = float(np.asarray(p.wall.x_e))
     q = np.array([0.35, 0.55])
     X = fk(rd, q)
-    X_r = np.array([x_e + 0.02, X[1] + 0.003])
+    assert X[0] > x_e
+    X_r = np.array([X[0] + 0.002, X[1] + 0.003])
     return (X_r, np.array([0.2, -0.15]), np.array([50.0, 0.0]), q, np.array([0.04, -0.03]), np.array([2.5, -1.2]),
             np.array([F_e_x, 0.0]))
 
@@ -180,7 +206,9 @@ def test_contact_entry_starts_the_force_reference_at_the_measured_force(params):
 
 
 def test_force_reference_decays_to_the_desired_force_with_tau_force(params):
-    """F_ref = F_d + (F_e - F_d)|entry exp(-(t - t_entry)/τ_F), τ_F = 0.05 s (D7)."""
+    """F_ref = F_d + (F_e - F_d)|entry exp(-(t - t_entry)/τ_F), τ_F = 0.05 s (D7; without D25, whose
+    estimate would learn this test's inconsistent 10 N at 0.26 m as a soft wall)."""
+    params = params.replace(stiffness_adaptation=False)
     s = _state(params, np.random.default_rng(6)).replace(f_offset=np.zeros(2))
     inputs = _contact_inputs(params, F_e_x=10.0)
     s, _, out = ctrl.step(params, s, *inputs, DT)
@@ -210,6 +238,7 @@ def test_leaving_the_wall_returns_to_position_tracking(params):
     ("ref_velocity_contact", "ref_velocity_contact"),  # D14: Ẋ_r kept in contact
     ("force_ramp", "force_ramp"),  # D7: E*_x jumps to F_d - F_e
     ("bumpless_switch", "bumpless"),  # D24: the reference velocity and the exit error jump
+    ("stiffness_adaptation", "stiffness"),  # D25: Λ_x fixed, no force integral, the mode rule of D13
     ("learn", "learn"),  # networks frozen (ablation)
     ("robust", "robust"),  # no u_c1, u_c2 (ablation)
 ])
@@ -239,7 +268,7 @@ def test_switches_fade_the_reference_velocity_and_the_exit_error(params):
     for k in range(1, 11):
         s, _, out = ctrl.step(params, s, X_r, dX_r, F_d, q, x2h, x3h, np.array([12.0, 0.0]), DT)
     assert float(s.blend[0]) == pytest.approx(np.exp(-11 * DT / 0.02), rel=1e-12)
-    X_out = X_r - np.array([0.05, 0.0])  # the reference leaves the wall: exit
+    X_out = np.array([float(np.asarray(params.wall.x_e)) - 0.01, X_r[1]])  # the reference leaves the wall: exit
     e_exit = X_out[0] - fk(robot_dict(params.robot), q)[0]
     s, _, out = ctrl.step(params, s, X_out, dX_r, F_d, q, x2h, x3h, np.array([12.0, 0.0]), DT)
     assert float(out["contact"][0]) == 0.0 and float(out["E_star"][0]) == pytest.approx(0.0, abs=1e-15)
@@ -255,7 +284,8 @@ def test_switches_fade_the_reference_velocity_and_the_exit_error(params):
 def test_init_is_zero_weights_free_mode(params):
     s = ctrl.init(params, 2, 20)
     assert np.asarray(s.W1).shape == (20, 2) and np.asarray(s.W2).shape == (20, 2)
-    for leaf in (s.W1, s.W2, s.contact, s.f_offset, s.s_prev, s.ds, s.started, s.x_offset, s.blend):
+    for leaf in (s.W1, s.W2, s.contact, s.f_offset, s.s_prev, s.ds, s.started, s.x_offset, s.blend, s.k_num, s.k_den,
+                 s.f_int):
         assert np.all(np.asarray(leaf) == 0.0)
     s2 = params.init(2, 20)
     assert np.asarray(s2.W1).shape == (20, 2)
@@ -268,7 +298,7 @@ def test_hand_built_params_default_to_the_corrected_scheme():
 
     c = {f.name: f.default for f in dataclasses.fields(ctrl.ControllerParams) if f.metadata.get("static")}
     assert c == dict(w2_sign=True, coupling_term=True, ref_velocity_contact=True, force_ramp=True, boundary_layer=True,
-                     bumpless_switch=True, learn=True, robust=True)
+                     bumpless_switch=True, stiffness_adaptation=True, learn=True, robust=True)
 
 
 def test_robust_terms_have_finite_gradients_at_zero():
@@ -279,3 +309,96 @@ def test_robust_terms_have_finite_gradients_at_zero():
     for bl in (False, True):
         g = jax.jacobian(lambda z: ctrl.robust_term(20.0, z, 0.05, bl))(np.zeros(2))
         assert np.all(np.isfinite(np.asarray(g))), bl
+
+
+def _press(p, K, F_e_x=None):
+    """Contact inputs with a force consistent with a wall of stiffness K [N/m] at the tip's penetration."""
+    X_r, dX_r, F_d, q, x2h, x3h, _ = _contact_inputs(p)
+    pen = fk(robot_dict(p.robot), q)[0] - float(np.asarray(p.wall.x_e))
+    return (X_r, dX_r, F_d, q, x2h, x3h, np.array([K * pen if F_e_x is None else F_e_x, 0.0])), pen
+
+
+def test_stiffness_estimate_learns_the_pressed_wall_and_holds_it_off_the_wall(params):
+    """D25: K̂_e starts at controller.K_e_nominal, becomes F_e/p of the wall pressed (running means with
+    τ_K = 50 ms) and is held while the tip is off the wall."""
+    assert float(params.tau_stiffness) == 0.05 and float(params.wall.K_e) == 2000.0
+    s = params.init(2, 20)
+    inputs, pen = _press(params, 800.0)
+    _, _, out = ctrl.step(params, s, *inputs, DT)
+    assert float(out["K_hat"][0]) == pytest.approx(2000.0)
+    for _ in range(400):  # 8 τ_K
+        s, _, out = ctrl.step(params, s, *inputs, DT)
+    assert float(out["K_hat"][0]) == pytest.approx(800.0, rel=1e-6)
+    assert float(ctrl.stiffness_estimate(params, s)[0]) == pytest.approx(800.0, rel=1e-6)
+    X_r, dX_r, F_d, q, x2h, x3h, F_e = _free_inputs(params)
+    s2, _, _ = ctrl.step(params, s, X_r, dX_r, F_d, q, x2h, x3h, F_e, DT)  # off the wall: no force
+    assert float(s2.k_num[0]) == float(s.k_num[0]) and float(s2.k_den[0]) == float(s.k_den[0])
+
+
+@pytest.mark.parametrize("K_hat", [200.0, 2000.0, 100000.0])
+def test_contact_gain_scales_with_the_estimated_stiffness(params, K_hat):
+    """D25: in contact ẑ1,x = b ẋ_r - ẋ̂ + Λ_x (K_e,nom / K̂_e) (e_f + k_I ∫e_f): the force loop's rate
+    Λ_x K_e stays Λ_x K_e,nom = 200 1/s on any wall."""
+    s = _state(params, np.random.default_rng(11), contact=(1.0, 0.0), K_hat=K_hat)
+    inputs = _contact_inputs(params)
+    out = _check(params, s, inputs)
+    dXh = jac(robot_dict(params.robot), inputs[3]) @ inputs[4]
+    e_f = float(out["E_star"][0])
+    f_int = float(s.f_int[0]) + DT * e_f
+    K_est = float(out["K_hat"][0])
+    assert K_est == pytest.approx(K_hat, rel=1e-4)  # the prior's weight is 1e-10 m² against p² = 1e-4 m²
+    expect = float(s.blend[0]) * inputs[1][0] - dXh[0] + 0.1 * (2000.0 / K_est) * (e_f + 20.0 * f_int)
+    assert float(out["z1"][0]) == pytest.approx(expect, rel=1e-9)
+
+
+def test_the_mode_follows_the_arm(params):
+    """D25: contact is left when the reference, moving back out, is behind the arm (x_e < x_r < x),
+    not only when it is in free space; it is entered while the reference presses ahead of the arm, or
+    while the arm, ahead of it, presses harder than F_d and the reference moves in. Without D25 (D13)
+    the exit waits for x_r < x_e and the entry needs only F_e > 0 beyond the wall."""
+    X_r, dX_r, F_d, q, x2h, x3h, F_e = _contact_inputs(params)
+    X = fk(robot_dict(params.robot), q)
+    behind = np.array([X[0] - 0.003, X_r[1]])
+    assert behind[0] > float(np.asarray(params.wall.x_e))
+    out_v, in_v = np.array([-0.2, 0.1]), np.array([0.2, 0.1])
+    rng = np.random.default_rng(12)
+    for p, d25 in ((params, True), (params.replace(stiffness_adaptation=False), False)):
+        flag = {} if d25 else {"stiffness": False}
+
+        def mode(contact, X_r, dX_r, F_e=F_e, p=p, flag=flag):
+            return _check(p, _state(p, rng, contact=contact), (X_r, dX_r, F_d, q, x2h, x3h, F_e), **flag)["contact"][0]
+
+        assert mode((1.0, 0.0), behind, out_v) == (0.0 if d25 else 1.0)  # withdraws: leaves
+        assert mode((1.0, 0.0), behind, in_v) == 1.0
+        assert mode((0.0, 0.0), X_r, out_v) == 1.0  # ahead of the arm: enters
+        assert mode((0.0, 0.0), behind, in_v) == (0.0 if d25 else 1.0)  # behind, 47 N < F_d: waits
+        assert mode((0.0, 0.0), behind, in_v, np.array([60.0, 0.0])) == 1.0  # behind, 60 N > F_d, moving in
+        assert mode((0.0, 0.0), behind, out_v, np.array([60.0, 0.0])) == (0.0 if d25 else 1.0)
+
+
+def test_force_integral_starts_at_entry_and_accumulates_in_contact(params):
+    """D25: ∫e_f restarts at 0 at each entry and sums e_f dt while in contact; free space clears it."""
+    assert float(params.force_integral) == 20.0
+    s = _state(params, np.random.default_rng(13), contact=(0.0, 0.0))
+    inputs, _ = _press(params, 5000.0)
+    s, _, out = ctrl.step(params, s, *inputs, DT)  # entry: F_ref = F_e, e_f = 0
+    assert float(out["contact"][0]) == 1.0 and float(s.f_int[0]) == 0.0
+    total = 0.0
+    for _ in range(5):
+        s, _, out = ctrl.step(params, s, *inputs, DT)
+        total += DT * float(out["E_star"][0])
+    assert float(s.f_int[0]) == pytest.approx(total, rel=1e-12) and total != 0.0
+    s, _, _ = ctrl.step(params, s, *_free_inputs(params), DT)
+    assert float(s.f_int[0]) == 0.0
+
+
+def test_a_softer_wall_gets_a_slower_force_ramp(params):
+    """D25: after an entry on a wall estimated softer than the nominal, F_ref - F_d decays with
+    τ_F sqrt(K_e,nom / K̂_e) (a 10x softer wall: 3.2x slower); on a stiffer one with τ_F."""
+    for K, slow in ((200.0, np.sqrt(10.0)), (20000.0, 1.0)):
+        s = _state(params, np.random.default_rng(14), K_hat=K)
+        inputs, _ = _press(params, K)
+        s, _, out = ctrl.step(params, s, *inputs, DT)
+        assert float(out["contact"][0]) == 1.0
+        off = float(out["F_ref"][0]) - 50.0
+        assert float(s.f_offset[0]) == pytest.approx(off * np.exp(-DT / (0.05 * slow)), rel=1e-6)
