@@ -94,6 +94,7 @@ SHORT = {"simulation.duration": 10.0}  # one contact phase (t = 3.7 ... 6.8 s)
     ("force_ramp", "max_abs_voltage_V", 3.0),
     ("boundary_layer", "rms_voltage_step_V", 3.0),
     ("bumpless_switch", "max_abs_voltage_V", 3.0),
+    ("stiffness_adaptation", "rms_force_err_contact_N", 2.0),  # D25: the force integral, also on the paper's wall
 ])
 def test_reverting_a_fix_degrades_what_it_fixes(fix, metric, factor):
     """Evidence for docs/paper-deviations.md: each correction that matters, reverted alone."""

@@ -31,7 +31,9 @@ def test_every_entry_runs_and_gives_finite_metrics(case1_all):
         m = r.metrics
         for k, v in m.items():
             assert v is None or isinstance(v, (bool, int)) or math.isfinite(v), (name, k, v)
-        if name not in ("as_printed", "anic_hgo"):
+        # reverting D2 leaves x̂3 a lumped acceleration: 0.4 m / 50 N errors without D25, and D25's
+        # force integral on that broken loop diverges (docs/evidence.md)
+        if name not in ("as_printed", "anic_hgo", "revert_observer_motor_model"):
             assert not m["diverged"], name
             assert m["rms_pos_err_free_m"] is not None and m["rms_force_err_contact_N"] is not None, name
 

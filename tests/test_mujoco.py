@@ -1,7 +1,7 @@
 """The plant (Eqs. 7-8) checked against an independent MuJoCo model of the same arm.
 
 The MJCF twin is generated from the Case-1 *actual* plant parameters by
-``tests/mujoco_model.py`` (mapping: arm in the world x-z plane, gravity -z, hinge axes -y,
+``anic.twin`` (mapping: arm in the world x-z plane, gravity -z, hinge axes -y,
 point masses at the tips, viscous friction as joint damping). Coulomb friction (ours is
 tanh-smoothed, MuJoCo's is a constraint), the disturbances and the wall are switched off;
 everything else, including K_T = 9.5 ≠ K_B = 1.05, is the Case-1 plant (with an ideal drive: no
@@ -17,7 +17,7 @@ The static checks (M, bias forces, kinematics, state derivatives) are exact up t
 and use 1e-12 (relative to the largest entry).
 
 MuJoCo's own ``dcmotor`` is checked separately: its continuous-time model matches ours
-exactly (after the current scaling of ``mujoco_model``), but under RK4 MuJoCo 4.0.1 updates
+exactly (after the current scaling of ``anic.twin.current_scale``), but under RK4 MuJoCo 4.0.1 updates
 the current with the exponential (filterexact) formula applied to the RK4-averaged İ, a
 first-order-in-h defect; we assert that the trajectory difference shrinks ~10x for a 10x
 smaller MuJoCo step (and is small), which pins the difference on that update, not on our
@@ -37,7 +37,7 @@ import jax.numpy as jnp  # noqa: E402
 import anic  # noqa: E402
 from anic.plant import PlantState, rhs, rk4_step  # noqa: E402
 
-from mujoco_model import build, current_callback, current_scale  # noqa: E402
+from anic.twin import MujocoArm, build, closed_loop, current_callback, current_scale  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
 
@@ -101,7 +101,7 @@ class _ActDyn:
 
 def simulate_mujoco(p, motor, substeps=1):
     """MuJoCo driven by :func:`voltages`, ``substeps`` mj_step per DT: (q, q̇, I), shapes (N, 2)."""
-    m = build(p, motor, DT / substeps, EPS)
+    m = build(p, motor, DT / substeps, EPS, wall=False)
     d = mujoco.MjData(m)
     c = current_scale(p, motor)
     d.qpos[:] = Q0
@@ -138,7 +138,7 @@ def _close(a, b, tol=TOL_STATIC):
 def test_kinematics_mass_matrix_and_bias(plant):
     """Point-mass positions = fk, mj_fullM = M(q) (+ the eps inertia), qfrc_bias = C q̇ + G."""
     r = plant.robot
-    m = build(plant, "user", DT, EPS)
+    m = build(plant, "user", DT, EPS, wall=False)
     d = mujoco.MjData(m)
     eps_M = EPS * np.array([[2.0, 1.0], [1.0, 1.0]])  # rotational inertia of both bodies about -y
     for q, dq, _, _ in zip(*_states()):
@@ -156,7 +156,7 @@ def test_kinematics_mass_matrix_and_bias(plant):
 @pytest.mark.parametrize("motor", ["user", "dcmotor"])
 def test_state_derivative(plant, motor):
     """mj_forward's qacc and İ (act_dot / c) equal our ``rhs`` at random states and voltages."""
-    m = build(plant, motor, DT, EPS)
+    m = build(plant, motor, DT, EPS, wall=False)
     d = mujoco.MjData(m)
     c = current_scale(plant, motor)
     with _ActDyn(plant, motor):
@@ -190,3 +190,61 @@ def test_dcmotor_difference_is_first_order_in_h(plant, ours):
     # first order: 10x smaller step -> ~10x smaller gap (our own RK4 error, ~1e-7, is negligible);
     # the TOL_TRAJ term lets the test pass should a future MuJoCo integrate dcmotor as plain RK4.
     assert e10 < 0.15 * e1 + TOL_TRAJ, f"dcmotor gap {e1:.3e} (1 ms) -> {e10:.3e} (0.1 ms)"
+
+
+# --- the packaged twin with everything on: friction, disturbances, the wall (anic.twin) -------------
+
+
+def test_full_twin_matches_the_plant_open_loop():
+    """With Coulomb friction, τ_d and u_e on, MuJoCo's arm and ``plant.rk4_step`` agree at 1e-9 for
+    0.5 s of arbitrary voltages (free space)."""
+    arm = MujocoArm("case1")
+    try:
+        p = arm.plant
+        x = PlantState(jnp.asarray(arm.q), jnp.asarray(arm.dq), jnp.asarray(arm.current))
+        for k in range(500):
+            u = np.array([5.0 * np.sin(0.01 * k) + 2.0, -3.0 * np.cos(0.02 * k)])
+            x = rk4_step(p, k * DT, x, jnp.asarray(u), DT)
+            arm.step(u)
+        assert np.abs(arm.q - np.asarray(x.q)).max() < TOL_TRAJ
+        assert np.abs(arm.dq - np.asarray(x.dq)).max() < TOL_TRAJ
+        assert np.abs(arm.current - np.asarray(x.i)).max() < TOL_TRAJ
+    finally:
+        arm.close()
+
+
+@pytest.mark.parametrize("K_e, B_e", [(2000.0, 0.0), (20000.0, 30.0)])
+def test_twin_wall_has_the_scenarios_stiffness_and_damping(K_e, B_e):
+    """Static: the tip held at 5-20 mm past x_e reads F_e = K_e p along +x (into the wall); moving
+    into it at ṗ, K_e p + B_e ṗ. Within 2 % (MuJoCo's contact is solved, not evaluated)."""
+    arm = MujocoArm("case1", {"environment.K_e": K_e, "environment.B_e": B_e})
+    try:
+        mj, m, d = arm._mj, arm.model, arm.data
+        for q in ([0.35, 0.55], [0.30, 0.62], [0.25, 0.75]):
+            d.qpos[:] = q
+            d.qvel[:] = 0.0
+            mj.mj_forward(m, d)
+            p = arm.tip()[0] - 1.3
+            F = arm.contact_force()
+            assert 0.0 < p < 0.5 and F[0] == pytest.approx(K_e * p, rel=0.02) and abs(F[1]) < 1e-6 * F[0]
+            d.qvel[:] = [-0.1, 0.05]  # the tip moves along the wall's normal at ṗ
+            mj.mj_forward(m, d)
+            J = np.asarray(arm.plant.robot.jacobian(jnp.asarray(q)))
+            pdot = (J @ d.qvel)[0]
+            assert arm.contact_force()[0] == pytest.approx(K_e * p + B_e * pdot, rel=0.02)
+    finally:
+        arm.close()
+
+
+@pytest.mark.slow
+def test_closed_loop_against_mujoco_contact():
+    """RealtimeController at 1 kHz against MuJoCo's own contact (impedance d = 0.001, the spring
+    limit): 8 s of Case 1 (one contact) give the metrics of ``anic run`` within 2 % (measured
+    2.803 / 2.803 mm, 0.0428 / 0.0429 N), and the loop is healthy."""
+    ov = {"simulation.duration": 8.0}
+    r = closed_loop("case1", ov, impedance=0.001)
+    m, ref = r["metrics"], anic.run("case1", ov).metrics
+    assert not m["diverged"] and m["contact_entries"] == ref["contact_entries"] == 1
+    for k in ("rms_pos_err_free_m", "rms_force_err_contact_N", "rms_vel_obs_err_rad_s"):
+        assert m[k] == pytest.approx(ref[k], rel=0.02), k
+    np.testing.assert_allclose(r["signals"]["X"][:3000], np.asarray(anic.run("case1", ov).signals["X"][:3000]), atol=1e-6)

@@ -20,8 +20,8 @@ Safety: the returned voltage is always finite and within ``actuator.voltage_limi
 set). Divergence is detected as in the simulation loop (a non-finite state or voltage, or an
 observer state or voltage beyond ``simulation.max_state``): from that sample on the states are
 held, :attr:`healthy` is False and ``step`` returns 0 V until :meth:`reset`. :attr:`info` holds
-what the sample used: the reference X_r [m], Ẋ_r [m/s], F_d [N], the force reference F_ref [N]
-and the contact mode per task axis (1 = contact).
+what the sample used: the reference X_r [m], Ẋ_r [m/s], F_d [N], the force reference F_ref [N],
+the contact mode per task axis (1 = contact) and the controller networks' outputs.
 """
 
 from __future__ import annotations
@@ -68,7 +68,7 @@ class RealtimeController:
             # (a NaN or infinite u fails the bound too)
             ok = jnp.all(jnp.isfinite(x2)) & jnp.all(jnp.abs(small) <= m.max_state)
             bad = failed | ~ok
-            info = {k_: out[k_] for k_ in ("X_r", "dX_r", "F_d", "F_ref", "contact")}
+            info = {k_: out[k_] for k_ in ("X_r", "dX_r", "F_d", "F_ref", "contact", "nn1", "nn2")}
             return jnp.where(bad, x, x2), jnp.where(bad, 0.0, u), bad, info
 
         # the model is a constant of the compiled function: a call passes 4 small arrays; the jitted
@@ -117,7 +117,8 @@ class RealtimeController:
     @property
     def info(self) -> dict[str, np.ndarray] | None:
         """What the last :meth:`step` used: ``X_r`` [m], ``dX_r`` [m/s], ``F_d`` [N], ``F_ref`` [N],
-        ``contact`` (per task axis, 1 = contact), ``healthy``; None before the first step."""
+        ``contact`` (per task axis, 1 = contact), the networks' outputs ``nn1`` [N] and ``nn2`` [V],
+        ``healthy``; None before the first step."""
         if self._info is None:
             return None
         return {**{k: np.asarray(v) for k, v in self._info.items()}, "healthy": self.healthy}

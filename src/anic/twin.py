@@ -1,0 +1,312 @@
+"""The arm's MuJoCo twin: an independent simulator to wire :class:`anic.RealtimeController` to.
+
+Needs the optional extra: ``pip install 'anic[mujoco]'``. A 1 kHz loop (docs/mujoco-check.md)::
+
+    from anic.twin import MujocoArm
+    arm = MujocoArm("case1")                     # the scenario's *actual* plant, wall and disturbances
+    ctrl = anic.RealtimeController("case1")
+    for k in range(arm.n_steps):
+        u = ctrl.step(arm.q, arm.contact_force())  # measured q [rad], F_e [N] (task axes) -> u [V]
+        arm.step(u)                                # one control period, u held (ZOH)
+
+or :func:`closed_loop`, which runs that loop and returns the recorded signals and the same metrics
+as ``anic run``.
+
+Mapping (checked in ``tests/test_mujoco.py``):
+
+* The arm moves in the world x-z plane; the task space X = (x, y) is world (x, z); gravity is
+  ``(0, 0, -g)``. Both hinge axes are ``(0, -1, 0)``, so a positive joint angle turns +x toward +z,
+  and ``qpos = q``. Point masses at the link tips (``diaginertia = eps``, default 1e-12 kg m², which
+  MuJoCo needs; M changes by at most 2 eps). Viscous friction is the joint ``damping``; the
+  tanh-smoothed Coulomb friction and the torque disturbance τ_d(t) enter through ``mjcb_passive``.
+* Motor ``"user"``: a ``general`` actuator whose activation is the armature current I, with
+  dI/dt = (u - R I - K_B q̇ - u_e(t)) / L from ``mjcb_act_dyn`` and torque K_T I (``actearly`` off:
+  the torque uses the current at the start of each RK4 stage, as :mod:`anic.plant` does). Motor
+  ``"dcmotor"``: MuJoCo's own dcmotor with the current scaled by c = K_T / K_B (see
+  :func:`current_scale`), for the plant check only (no u_e).
+* The wall: a plane at x = x_e + r facing -x and a frictionless (``condim = 1``) sphere of radius r
+  (``tip_radius``, 1 cm) at the tip, so the sphere's centre, the end effector, touches at x = x_e.
+  MuJoCo's soft contact with a constant impedance d (``solimp = d d ...``) and direct
+  ``solref = (-k, -b)`` has the static stiffness k / ((1 - d) A) and damping b / ((1 - d) A), A the
+  tip body's ``body_invweight0``; k and b are set so that these are ``environment.K_e`` and
+  ``environment.B_e``. ``impedance`` is d: small (1e-3) is a spring like :mod:`anic.contact`; MuJoCo's
+  default softness is d ≈ 0.9, where the contact force follows the motors' push (D25's negative
+  finding; docs/results.md).
+* :meth:`MujocoArm.contact_force` is what a force sensor at the tip reads: the force the arm exerts
+  on the wall, in task axes (+x into the wall), from ``mj_contactForce``.
+
+MuJoCo's callbacks are global: :meth:`MujocoArm.step` sets this arm's callbacks before each step
+(two arms can be stepped alternately) and :meth:`close` unsets them.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from .config import ConfigError, resolve
+
+TIP_RADIUS_M = 0.01
+
+
+def _mujoco():
+    try:
+        import mujoco
+    except ImportError as e:  # pragma: no cover - exercised only without the extra
+        raise ImportError("anic.twin needs MuJoCo: pip install 'anic[mujoco]'") from e
+    return mujoco
+
+
+def _f(x) -> str:
+    return repr(float(x))
+
+
+def current_scale(plant, motor: str = "user") -> np.ndarray:
+    """Factor c with MuJoCo's activation = c x our armature current (1 for ``motor="user"``)."""
+    if motor == "dcmotor":
+        return np.asarray(plant.motor.K_T, float) / np.asarray(plant.motor.K_B, float)
+    return np.ones(2)
+
+
+def mjcf(plant, motor: str = "user", timestep: float = 1e-3, eps: float = 1e-12, wall: bool = True,
+         tip_radius: float = TIP_RADIUS_M, impedance: float = 0.001) -> str:
+    """The MJCF text of the arm of ``plant`` (a :class:`anic.plant.PlantParams`), with the wall
+    plane and the tip sphere if ``wall`` (contact disabled otherwise)."""
+    r, mo = plant.robot, plant.motor
+    Fv = np.asarray(plant.viscous, float)
+    if motor == "user":
+        acts = "\n".join(
+            f'    <general name="motor{j + 1}" joint="j{j + 1}" dyntype="user" gaintype="fixed" '
+            f'gainprm="{_f(mo.K_T[j])}" biastype="none" actearly="false"/>' for j in range(2))
+    elif motor == "dcmotor":
+        c = current_scale(plant, motor)
+        acts = "\n".join(
+            f'    <dcmotor name="motor{j + 1}" joint="j{j + 1}" motorconst="{_f(mo.K_B[j])} {_f(mo.K_B[j])}" '
+            f'resistance="{_f(mo.R[j] / c[j])}" inductance="{_f(mo.L[j] / c[j])} 0"/>' for j in range(2))
+    else:
+        raise ValueError(f"motor must be 'user' or 'dcmotor', got {motor!r}")
+    inertia = f"{_f(eps)} {_f(eps)} {_f(eps)}"
+    d = _f(impedance)
+    if wall:
+        flag = ""
+        x_plane = float(plant.wall.x_e) + tip_radius
+        plane = (f'    <geom name="wall" type="plane" size="0 0 1" pos="{_f(x_plane)} 0 0" zaxis="-1 0 0" condim="1" '
+                 f'solimp="{d} {d} 0.001 0.5 2"/>\n')
+        tip = (f'        <geom name="tip" type="sphere" size="{_f(tip_radius)}" pos="{_f(r.l2)} 0 0" mass="0" condim="1" '
+               f'solimp="{d} {d} 0.001 0.5 2"/>\n')
+    else:
+        flag, plane, tip = '\n    <flag contact="disable"/>\n  ', "", ""
+    return f"""<mujoco model="anic-planar2">
+  <compiler inertiafromgeom="false"/>
+  <option timestep="{_f(timestep)}" integrator="RK4" gravity="0 0 {_f(-r.g)}">{flag}</option>
+  <worldbody>
+{plane}    <body name="link1">
+      <joint name="j1" type="hinge" axis="0 -1 0" damping="{_f(Fv[0])}"/>
+      <inertial pos="{_f(r.l1)} 0 0" mass="{_f(r.m1)}" diaginertia="{inertia}"/>
+      <body name="link2" pos="{_f(r.l1)} 0 0">
+        <joint name="j2" type="hinge" axis="0 -1 0" damping="{_f(Fv[1])}"/>
+        <inertial pos="{_f(r.l2)} 0 0" mass="{_f(r.m2)}" diaginertia="{inertia}"/>
+{tip}      </body>
+    </body>
+  </worldbody>
+  <actuator>
+{acts}
+  </actuator>
+</mujoco>
+"""
+
+
+def build(plant, motor: str = "user", timestep: float = 1e-3, eps: float = 1e-12, wall: bool = True,
+          tip_radius: float = TIP_RADIUS_M, impedance: float = 0.001):
+    """Compile :func:`mjcf` (``actearly`` off) and, with the wall, set the contact's ``solref`` so
+    that its static stiffness and damping are the plant's K_e [N/m] and B_e [N s/m]."""
+    mujoco = _mujoco()
+    mujoco.set_mjcb_act_dyn(None)  # compiling runs the model once: another arm's callbacks would fail on it
+    mujoco.set_mjcb_passive(None)
+    m = mujoco.MjModel.from_xml_string(mjcf(plant, motor, timestep, eps, wall, tip_radius, impedance))
+    m.actuator_actearly[:] = 0
+    if wall:
+        A = float(m.body_invweight0[m.body("link2").id, 0])
+        scale = (1.0 - impedance) * A
+        for name in ("wall", "tip"):
+            m.geom_solref[m.geom(name).id] = (-float(plant.wall.K_e) * scale, -float(plant.wall.B_e) * scale)
+    return m
+
+
+def current_callback(plant, disturbance: bool = True):
+    """``mjcb_act_dyn`` for ``motor="user"``: dI/dt = (u - R I - K_B q̇ - u_e(t)) / L (Eq. 8)."""
+    L, R, KB = (np.asarray(getattr(plant.motor, k), float) for k in ("L", "R", "K_B"))
+    u_e = _wave(plant.disturbance, "u") if disturbance else (lambda t: np.zeros(2))
+
+    def act_dyn(m, d, i):
+        j = m.actuator_actadr[i]
+        return (d.ctrl[i] - R[i] * d.act[j] - KB[i] * d.actuator_velocity[i] - u_e(d.time)[i]) / L[i]
+
+    return act_dyn
+
+
+def passive_callback(plant):
+    """``mjcb_passive``: the tanh-smoothed Coulomb friction and the torque disturbance τ_d(t) [N m]."""
+    Fc = np.asarray(plant.coulomb, float)
+    vs = float(plant.v_smooth)
+    tau_d = _wave(plant.disturbance, "tau")
+
+    def passive(m, d):
+        d.qfrc_passive[:] -= Fc * np.tanh(d.qvel / vs) + tau_d(d.time)
+
+    return passive
+
+
+def _wave(dist, which: str) -> Callable[[float], np.ndarray]:
+    a, b, w = (np.asarray(getattr(dist, f"{which}_{k}"), float) for k in ("cos", "sin", "freq"))
+    s = float(dist.scale)
+    return lambda t: s * (a * np.cos(w * t) + b * np.sin(w * t))
+
+
+class MujocoArm:
+    """The scenario's actual arm, motors, friction, disturbances and wall, simulated by MuJoCo.
+
+    ``source`` is a preset, a TOML path or a resolved scenario (dict); ``overrides`` dotted keys.
+    ``impedance`` is MuJoCo's contact impedance d (see the module docstring). The state starts at
+    ``initial.q``, ``initial.dq``, ``initial.current``; one :meth:`step` is ``simulation.dt``
+    (``simulation.substeps`` RK4 steps of MuJoCo). The drive's limits, the sensors' models and the
+    control delay of the scenario are not modelled (the controller's side applies the voltage
+    limit).
+    """
+
+    def __init__(self, source: str | Path | dict = "case1", overrides: dict[str, Any] | None = None, *,
+                 impedance: float = 0.001, tip_radius: float = TIP_RADIUS_M):
+        from .engine import build as build_model
+
+        if not 0.0 < impedance < 1.0:
+            raise ConfigError("impedance", f"MuJoCo's contact impedance must be in (0, 1), got {impedance!r}")
+        mujoco = _mujoco()
+        self._mj = mujoco
+        self.config = source if isinstance(source, dict) else resolve(source, overrides)
+        self.plant = build_model(self.config).plant
+        cfg = self.config
+        self.dt = float(cfg["simulation.dt"])
+        self.n_steps = int(round(cfg["simulation.duration"] / self.dt))
+        self.substeps = int(cfg["simulation.substeps"])
+        self.model = build(self.plant, "user", self.dt / self.substeps, tip_radius=tip_radius, impedance=impedance)
+        self.data = mujoco.MjData(self.model)
+        self._act = current_callback(self.plant)
+        self._passive = passive_callback(self.plant)
+        self._tip = self.model.body("link2").id
+        self._wall = self.model.geom("wall").id
+        self.reset()
+
+    def reset(self) -> None:
+        """Back to the scenario's initial state at t = 0."""
+        mj, d, cfg = self._mj, self.data, self.config
+        mj.mj_resetData(self.model, d)
+        d.qpos[:] = cfg["initial.q"]
+        d.qvel[:] = cfg["initial.dq"]
+        d.act[:] = cfg["initial.current"]
+        self._install()
+        mj.mj_forward(self.model, d)
+
+    def _install(self) -> None:
+        self._mj.set_mjcb_act_dyn(self._act)
+        self._mj.set_mjcb_passive(self._passive)
+
+    def close(self) -> None:
+        """Unset MuJoCo's global callbacks."""
+        self._mj.set_mjcb_act_dyn(None)
+        self._mj.set_mjcb_passive(None)
+
+    @property
+    def t(self) -> float:
+        return float(self.data.time)
+
+    @property
+    def q(self) -> np.ndarray:
+        """Joint positions [rad]."""
+        return self.data.qpos.copy()
+
+    @property
+    def dq(self) -> np.ndarray:
+        """Joint velocities [rad/s]."""
+        return self.data.qvel.copy()
+
+    @property
+    def current(self) -> np.ndarray:
+        """Armature currents [A]."""
+        return self.data.act.copy()
+
+    def tip(self) -> np.ndarray:
+        """End-effector position X = (world x, world z) [m]."""
+        p = self.data.xpos[self._tip] + self.data.xmat[self._tip].reshape(3, 3) @ np.array([float(self.plant.robot.l2), 0, 0])
+        return np.array([p[0], p[2]])
+
+    def contact_force(self) -> np.ndarray:
+        """The force the arm exerts on the wall, in task axes [N] (+x into the wall): what a force
+        sensor at the tip reads (after the latest :meth:`step` or :meth:`reset`)."""
+        mj, m, d = self._mj, self.model, self.data
+        f = np.zeros(3)
+        c6 = np.zeros(6)
+        for i in range(d.ncon):
+            con = d.contact[i]
+            mj.mj_contactForce(m, d, i, c6)
+            world = con.frame.reshape(3, 3).T @ c6[:3]  # the force on geom2, from geom1, in world axes
+            f += world if con.geom2 == self._wall else -world  # on the wall
+        return np.array([f[0], f[2]])
+
+    def step(self, u) -> None:
+        """Apply the armature voltages ``u`` [V] for one control period (zero-order hold)."""
+        u = np.asarray(u, dtype=np.float64)
+        if u.shape != (2,) or not np.isfinite(u).all():
+            raise ConfigError("u", f"expected 2 finite voltages, got {u.tolist()}")
+        self._install()
+        self.data.ctrl[:] = u
+        for _ in range(self.substeps):
+            self._mj.mj_step(self.model, self.data)
+        self._mj.mj_forward(self.model, self.data)  # contacts and forces at the new state
+
+
+def closed_loop(source: str | Path | dict = "case1", overrides: dict[str, Any] | None = None, *,
+                impedance: float = 0.001, controller=None, log: Callable[[str], None] | None = None) -> dict[str, Any]:
+    """Run ``RealtimeController`` against :class:`MujocoArm` at the scenario's sample period for its
+    duration. Returns ``{"signals", "metrics", "loop_us"}``: the recorded signals (the names of
+    :data:`anic.SIGNALS` the loop has), the metrics of :func:`anic.compute_metrics` on them, and the
+    p50 / p99 time of one loop iteration [µs]. ``controller`` is a :class:`anic.RealtimeController`
+    (default: one for the same scenario)."""
+    from .metrics import compute
+    from .realtime import RealtimeController
+
+    arm = MujocoArm(source, overrides, impedance=impedance)
+    cfg = arm.config
+    ctrl = controller or RealtimeController(cfg)
+    ctrl.reset()
+    n = arm.n_steps
+    names = ("q", "dq", "i", "dq_hat", "i_hat", "X", "F_e", "u", "X_r", "F_d", "F_ref", "contact", "nn1", "nn2")
+    rec = {k: np.full((n, 2), np.nan) for k in names}
+    loop = np.zeros(n)
+    say = log or (lambda s: None)
+    try:
+        for k in range(n):
+            os_ = ctrl.state[0]  # the observer's estimate at sample k (recorded, not timed)
+            rec["dq_hat"][k], rec["i_hat"][k] = np.asarray(os_.x2), np.asarray(os_.x3)
+            t0 = time.perf_counter()
+            q, F = arm.q, arm.contact_force()
+            u = ctrl.step(q, F)
+            rec["q"][k], rec["dq"][k], rec["i"][k], rec["X"][k], rec["F_e"][k], rec["u"][k] = q, arm.dq, arm.current, arm.tip(), F, u
+            arm.step(u)
+            loop[k] = time.perf_counter() - t0
+            info = ctrl.info
+            for key in ("X_r", "F_d", "F_ref", "contact", "nn1", "nn2"):
+                rec[key][k] = info[key]
+            if k % 5000 == 4999:
+                say(f"t = {arm.t:.1f} s")
+            if not ctrl.healthy:
+                break
+    finally:
+        arm.close()
+    rec["t"] = np.arange(n) * arm.dt
+    metrics = compute(rec, not ctrl.healthy, None if ctrl.failed_at is None else ctrl.failed_at * arm.dt,
+                      voltage_limit=cfg["actuator.voltage_limit"])
+    return {"signals": rec, "metrics": metrics, "loop_us": (float(np.percentile(loop[:k + 1], 50) * 1e6),
+                                                           float(np.percentile(loop[:k + 1], 99) * 1e6))}
