@@ -39,14 +39,16 @@ def test_every_entry_runs_and_gives_finite_metrics(case1_all):
 
 
 def test_the_learning_observer_comes_close_to_the_true_states(case1_all):
-    """With D23 the NAO costs at most 1.5x against the true q̇ and I; with Table 1's rate its
-    velocity bias cost 2.5x in position and 10x in force (docs/results.md)."""
+    """With D23 the NAO costs at most 1.5x in tracking against the true q̇ and I, and with Table 1's
+    rate its velocity bias cost > 2x; in force, with D25's integral, the estimate's error is what is
+    left: the true states regulate several times better, and Table 1's rate doubles the observer's
+    force error (docs/results.md)."""
     a, t = case1_all["anic"].metrics, case1_all["anic_true_states"].metrics
     old = case1_all["anic_table1_rate"].metrics
     assert a["rms_pos_err_free_m"] < 1.5 * t["rms_pos_err_free_m"]
-    assert a["rms_force_err_contact_N"] < 1.5 * t["rms_force_err_contact_N"]
     assert old["rms_pos_err_free_m"] > 2 * t["rms_pos_err_free_m"]
-    assert old["rms_force_err_contact_N"] > 5 * t["rms_force_err_contact_N"]
+    assert t["rms_force_err_contact_N"] < 0.2 * a["rms_force_err_contact_N"] and a["rms_force_err_contact_N"] < 0.1
+    assert old["rms_force_err_contact_N"] > 1.5 * a["rms_force_err_contact_N"]
 
 
 def test_as_printed_fails(case1_all):
@@ -63,11 +65,12 @@ def test_networks_with_the_papers_settings_change_nothing(case1_all):
 
 @pytest.mark.parametrize("which", ["case1", "payload"])
 def test_a_learning_observer_network_helps(which, case1_all, payload):
-    """Scaled inputs and a 100x rate (the default since D23): the observer network earns its place."""
+    """Scaled inputs and a 100x rate (the default since D23): the observer network earns its place
+    (in force less than before D25, whose integral also serves the inert network: 0.08 -> 0.04 N)."""
     res = case1_all if which == "case1" else payload
     a, s = res["anic_table1_rate"].metrics, res["anic"].metrics
     assert s["rms_pos_err_free_m"] < 0.5 * a["rms_pos_err_free_m"]
-    assert s["rms_force_err_contact_N"] < 0.5 * a["rms_force_err_contact_N"]
+    assert s["rms_force_err_contact_N"] < 0.7 * a["rms_force_err_contact_N"]
     assert s["rms_vel_obs_err_rad_s"] < 0.5 * a["rms_vel_obs_err_rad_s"]
 
 
@@ -78,14 +81,14 @@ def test_payload_needs_the_network(payload):
 
 
 def test_classical_baselines_with_a_current_sensor(case1_all):
-    """Impedance/computed torque and hybrid PI (hand-picked gains, measured current) track about as
-    well as ANIC, with voltages of the same size, but regulate the force several times worse;
-    ANIC's K_c1 = 500 cannot be fed by a model-free high-gain observer (docs/results.md)."""
+    """Impedance/computed torque and hybrid PI (hand-picked gains, measured current) track a little
+    worse than ANIC, with voltages of the same size, and regulate the force an order of magnitude
+    worse; ANIC's K_c1 = 500 cannot be fed by a model-free high-gain observer (docs/results.md)."""
     a = case1_all["anic"].metrics
     for name in ("impedance_ct", "hybrid_pi"):
         b = case1_all[name].metrics
-        assert 0.67 * a["rms_pos_err_free_m"] < b["rms_pos_err_free_m"] < 1.5 * a["rms_pos_err_free_m"]
-        assert b["rms_force_err_contact_N"] > 5 * a["rms_force_err_contact_N"]
+        assert a["rms_pos_err_free_m"] < b["rms_pos_err_free_m"] < 2.0 * a["rms_pos_err_free_m"]
+        assert b["rms_force_err_contact_N"] > 10 * a["rms_force_err_contact_N"]
         assert b["max_abs_voltage_V"] < 3 * a["max_abs_voltage_V"] and a["max_abs_voltage_V"] < 3 * b["max_abs_voltage_V"]
     assert case1_all["anic_hgo"].metrics["diverged"]
 

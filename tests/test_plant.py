@@ -203,8 +203,9 @@ def test_power_balance_is_the_time_derivative_of_stored_energy(plant):
         sup, dis, conv = P.power_balance(p, t, x, u)
         return dEdt, sup - dis + conv
 
-    for x_e in (10.0, -0.5):
+    for x_e, B_e in ((10.0, 0.0), (-0.5, 0.0), (-0.5, 40.0)):  # a damped wall dissipates (F_e - K_e p) ṗ
         p = _with_wall(plant, x_e)
+        p = p.replace(wall=p.wall.replace(B_e=jnp.asarray(B_e)))
         for _ in range(10):
             x = P.PlantState(jnp.asarray(rng.uniform(-np.pi, np.pi, 2)), jnp.asarray(rng.normal(0, 2, 2)),
                              jnp.asarray(rng.normal(0, 3, 2)))

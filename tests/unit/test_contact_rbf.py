@@ -39,6 +39,45 @@ def test_update_mode(before, F, x_r, after, entered):
     assert np.asarray(ent).tolist() == [entered, 0.0]
 
 
+DAMPED = contact.Wall(np.asarray(1.3), np.asarray(2000.0), np.asarray(50.0))
+
+
+@pytest.mark.parametrize("x, xdot, F", [
+    (1.2, 1.0, 0.0),  # off the wall: no force, whatever the velocity
+    (1.31, 0.0, 20.0),  # at rest: the spring
+    (1.31, 0.2, 30.0),  # moving in: K p + B ṗ
+    (1.31, -0.2, 10.0),  # moving out, slower than it springs back
+    (1.31, -1.0, 0.0),  # moving out faster: the wall does not pull (clipped at 0)
+])
+def test_damped_wall_pushes_but_never_pulls(x, xdot, F):
+    got = np.asarray(contact.wall_force(DAMPED, np.array([x, 0.7]), np.array([xdot, 0.3])))
+    np.testing.assert_allclose(got, [F, 0.0], atol=1e-9)
+    # without a velocity the wall is the spring of Step 1
+    np.testing.assert_allclose(np.asarray(contact.wall_force(DAMPED, np.array([x, 0.7])))[0], 2000.0 * max(x - 1.3, 0.0), atol=1e-9)
+
+
+# D25: (mode before, F_e[0], x_r[0], ẋ_r, arm x) -> mode after, with F_d = 50 N
+ARM_RULES = [
+    (1, 40.0, 1.35, -0.1, 1.36, 0),  # the reference withdraws behind the arm: leave (D13 would stay)
+    (1, 40.0, 1.37, -0.1, 1.36, 1),  # moving out but still ahead of the arm: stay
+    (1, 40.0, 1.35, 0.1, 1.36, 1),  # behind the arm but moving in: stay
+    (1, 40.0, 1.29, 0.1, 1.36, 0),  # in free space: leave, as D13
+    (0, 40.0, 1.37, -0.1, 1.36, 1),  # pressing ahead of the arm: enter
+    (0, 40.0, 1.35, 0.1, 1.36, 0),  # behind the arm, pressing less than F_d: stay free
+    (0, 60.0, 1.35, 0.1, 1.36, 1),  # behind the arm, pressing more than F_d, moving in: enter
+    (0, 60.0, 1.35, -0.1, 1.36, 0),  # ... but withdrawing: stay free (no re-entry after an exit)
+    (0, 0.0, 1.37, 0.1, 1.29, 0),  # no force: stay free, as D13
+]
+
+
+@pytest.mark.parametrize("before, F, x_r, v_r, x, after", ARM_RULES)
+def test_update_mode_following_the_arm(before, F, x_r, v_r, x, after):
+    mode, ent = contact.update_mode(np.array([float(before), 0.0]), np.array([F, 0.0]), np.array([x_r, 0.5]), WALL,
+                                    np.array([x, 0.5]), np.array([v_r, 0.2]), np.array([50.0, 0.0]))
+    assert np.asarray(mode).tolist() == [after, 0.0]
+    assert np.asarray(ent).tolist() == [float(after and not before), 0.0]
+
+
 def test_y_is_never_constrained():
     np.testing.assert_array_equal(np.asarray(contact.constrained_axes(np.array([2.0, 3.0]))), [1.0, 0.0])
     mode, _ = contact.update_mode(np.array([0.0, 0.0]), np.array([5.0, 5.0]), np.array([1.4, 1.4]), WALL)
