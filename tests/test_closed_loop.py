@@ -121,11 +121,13 @@ def test_networks_barely_contribute_with_the_papers_gains():
 
 
 def test_results_are_converged_in_the_sample_period():
-    """Halving dt (control and observer sampling, plant step) changes the metrics by < 3 %."""
+    """Halving dt (control and observer sampling, plant step) changes the metrics by < 3 %, or by
+    < 1 mN for the force error, which D25 brought to ~7 mN (measured 6.8 against 7.3 mN)."""
     a = cached_run("case1", SHORT).metrics
     b = cached_run("case1", {**SHORT, "simulation.dt": 0.0005}).metrics
+    floor = {"rms_force_err_contact_N": 1e-3}
     for k in ("rms_pos_err_free_m", "rms_force_err_contact_N", "rms_vel_obs_err_rad_s"):
-        assert abs(a[k] - b[k]) <= 0.03 * a[k], k
+        assert abs(a[k] - b[k]) <= max(0.03 * a[k], floor.get(k, 0.0)), k
 
 
 def test_all_fixes_are_listed_in_the_deviations_page():
@@ -192,23 +194,24 @@ def test_controller_network_2_learns_a_motor_mismatch():
     assert _z2_rms(printed) > 1.2 * _z2_rms(off)
 
 
-#: D25 on walls the controller is not told about (controller.K_e_nominal = 2000 N/m), x_e = 1.3 m, 50 s:
-#: (K_e [N/m], force RMS bound [N]); measured 0.45, 0.04, 0.10, 0.37, 0.94, 1.45 N (docs/results.md).
-#: At 100 kN/m the bound of issue 10 (1 N) is missed: the observer's velocity error, seen through
-#: Λ_x K_e,nom / K̂_e, sets the force error (0.17 N with true states).
-STIFFNESS_BOUNDS = [(200.0, 0.6), (2000.0, 0.1), (5000.0, 0.2), (20000.0, 0.5), (50000.0, 1.0), (100000.0, 1.6)]
+#: D25 on walls the controller is not told about (controller.K_e_nominal = 2000 N/m), 50 s:
+#: (x_e [m], K_e [N/m], force RMS bound [N]); measured 0.039, 0.007, 0.017, 0.065, 0.16, 0.30 N at
+#: x_e = 1.3 m and 0.45 N at 100 kN/m, x_e = 1.5 m (docs/results.md); issue 10 asks <= 1 N.
+STIFFNESS_BOUNDS = [(1.3, 200.0, 0.1), (1.3, 2000.0, 0.05), (1.3, 5000.0, 0.1), (1.3, 20000.0, 0.2),
+                    (1.3, 50000.0, 0.4), (1.3, 100000.0, 0.6), (1.5, 100000.0, 0.8), (0.9, 200.0, 0.1)]
 
 
-@pytest.mark.parametrize("K_e, force_bound", STIFFNESS_BOUNDS)
-def test_any_wall_stiffness_is_regulated(K_e, force_bound):
-    """D25: the contact gain follows the estimated stiffness, the force error is integrated and the
-    mode follows the arm; free-space tracking keeps the bound of Case 1 on every wall."""
-    m = cached_run("case1", {"environment.K_e": K_e}).metrics
+@pytest.mark.parametrize("x_e, K_e, force_bound", STIFFNESS_BOUNDS)
+def test_any_wall_stiffness_is_regulated(x_e, K_e, force_bound):
+    """D25: the contact gain follows the estimated stiffness, the force error is integrated, the
+    velocity estimate is corrected toward the measurement and the mode follows the arm; free-space
+    tracking keeps the bound of Case 1 on every wall."""
+    m = cached_run("case1", {"environment.K_e": K_e, "environment.x_e": x_e}).metrics
     assert not m["diverged"] and finite_metrics(m)
     assert m["rms_force_err_contact_N"] <= force_bound
     assert m["rms_pos_err_free_m"] <= 0.003
     assert m["max_abs_voltage_V"] <= 300.0 and m["rms_voltage_step_V"] <= 15.0
-    assert 3 <= m["contact_entries"] <= 4  # 200 N/m: one short re-entry while the arm leaves the wall
+    assert 3 <= m["contact_entries"] <= 4
 
 
 @pytest.mark.parametrize("K_e", [200.0, 20000.0])

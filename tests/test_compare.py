@@ -40,15 +40,13 @@ def test_every_entry_runs_and_gives_finite_metrics(case1_all):
 
 def test_the_learning_observer_comes_close_to_the_true_states(case1_all):
     """With D23 the NAO costs at most 1.5x in tracking against the true q̇ and I, and with Table 1's
-    rate its velocity bias cost > 2x; in force, with D25's integral, the estimate's error is what is
-    left: the true states regulate several times better, and Table 1's rate doubles the observer's
-    force error (docs/results.md)."""
+    rate its velocity bias cost > 2x; in force, with D25, both are within a few mN and the true
+    states are better (docs/results.md)."""
     a, t = case1_all["anic"].metrics, case1_all["anic_true_states"].metrics
     old = case1_all["anic_table1_rate"].metrics
     assert a["rms_pos_err_free_m"] < 1.5 * t["rms_pos_err_free_m"]
     assert old["rms_pos_err_free_m"] > 2 * t["rms_pos_err_free_m"]
-    assert t["rms_force_err_contact_N"] < 0.2 * a["rms_force_err_contact_N"] and a["rms_force_err_contact_N"] < 0.1
-    assert old["rms_force_err_contact_N"] > 1.5 * a["rms_force_err_contact_N"]
+    assert t["rms_force_err_contact_N"] < a["rms_force_err_contact_N"] < 0.02
 
 
 def test_as_printed_fails(case1_all):
@@ -65,12 +63,13 @@ def test_networks_with_the_papers_settings_change_nothing(case1_all):
 
 @pytest.mark.parametrize("which", ["case1", "payload"])
 def test_a_learning_observer_network_helps(which, case1_all, payload):
-    """Scaled inputs and a 100x rate (the default since D23): the observer network earns its place
-    (in force less than before D25, whose integral also serves the inert network: 0.08 -> 0.04 N)."""
+    """Scaled inputs and a 100x rate (the default since D23): the observer network earns its place in
+    tracking and in the velocity estimate; in force D25 does in contact what it did (before D25:
+    1.32 against 0.14 N), so there it no longer matters (0.008 against 0.007 N; docs/results.md)."""
     res = case1_all if which == "case1" else payload
     a, s = res["anic_table1_rate"].metrics, res["anic"].metrics
     assert s["rms_pos_err_free_m"] < 0.5 * a["rms_pos_err_free_m"]
-    assert s["rms_force_err_contact_N"] < 0.7 * a["rms_force_err_contact_N"]
+    assert s["rms_force_err_contact_N"] < 1.1 * a["rms_force_err_contact_N"]
     assert s["rms_vel_obs_err_rad_s"] < 0.5 * a["rms_vel_obs_err_rad_s"]
 
 

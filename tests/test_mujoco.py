@@ -239,8 +239,8 @@ def test_twin_wall_has_the_scenarios_stiffness_and_damping(K_e, B_e):
 @pytest.mark.slow
 def test_closed_loop_against_mujoco_contact():
     """RealtimeController at 1 kHz against MuJoCo's own contact (impedance d = 0.001, the spring
-    limit): 8 s of Case 1 (one contact) give the metrics of ``anic run`` within 2 % (measured
-    2.803 / 2.803 mm, 0.0428 / 0.0429 N), and the loop is healthy."""
+    limit): 8 s of Case 1 (one contact) give the metrics of ``anic run`` within 2 % (the 20 s run of
+    docs/mujoco-check.md: 2.32 / 2.32 mm, 6.74 / 6.74 mN), and the loop is healthy."""
     ov = {"simulation.duration": 8.0}
     r = closed_loop("case1", ov, impedance=0.001)
     m, ref = r["metrics"], anic.run("case1", ov).metrics

@@ -48,15 +48,14 @@ def test_voltage_limit_alone_broke_force_regulation_with_the_02_settings():
 
 
 def test_the_defaults_regulate_within_48_volts():
-    """With D23-D25 the loop needs little more than +-48 V after its first samples: the limit clips
-    the transient at t = 0 and the ~85 V of the first 0.2 s after each contact entry (D25 enters
-    later than D13, with the arm already pressing; 2.7 % of the samples saturate), and changes the
-    position error by < 5 % and the force error by < 25 % (0.050 against 0.042 N)."""
+    """With D23-D25 the loop needs no more than +-48 V after its first samples but for a few samples
+    at the contact entries (peak 61 V): the limit alone changes nothing measurable (it clips the
+    transient at t = 0 and those samples)."""
     m = cached_run("case1", {"actuator.voltage_limit": 48.0}).metrics
     ok = cached_run("case1").metrics
-    assert m["saturated_fraction"] < 0.04
-    assert m["rms_pos_err_free_m"] == pytest.approx(ok["rms_pos_err_free_m"], rel=0.05)
-    assert m["rms_force_err_contact_N"] == pytest.approx(ok["rms_force_err_contact_N"], rel=0.25)
+    assert m["saturated_fraction"] < 1e-3
+    for k in ("rms_pos_err_free_m", "rms_force_err_contact_N"):
+        assert m[k] == pytest.approx(ok[k], rel=0.05), k
 
 
 def test_one_sample_delay_alone_diverges_and_keeps_its_data():

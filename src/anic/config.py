@@ -125,7 +125,7 @@ FIXES: dict[str, str] = {
     "ref_velocity_contact": "reference velocity set to zero along constrained axes in contact (Eqs. 42-44)",
     "force_ramp": "force reference starts from the measured force at contact entry and decays to F_d (Eq. 43)",
     "boundary_layer": "robust terms z/max(|z|, eps) instead of z/|z| (Eqs. 55, 70)",
-    "stiffness_adaptation": "the contact loop scales with an online wall-stiffness estimate, integrates the force error, and switches at the contact point x_e + F_d/K_e_hat (D25)",
+    "stiffness_adaptation": "in contact the gain Lambda_x is lowered by an online wall-stiffness estimate, the force error is integrated, the velocity estimate is corrected toward the measured position, and the mode follows the arm (D25)",
     "bumpless_switch": "at a contact entry or exit the reference velocity of the mode left fades out over controller.tau_switch, and at an exit so does the position error (Eq. 43)",
 }
 
@@ -213,6 +213,7 @@ SCHEMA: dict[str, Field] = {
     "controller.K_e_nominal": Field(2000.0, "N/m", "the wall stiffness the controller is told (the plant's is environment.K_e); the start of its estimate (fixes.stiffness_adaptation, D25)", _pos),
     "controller.tau_stiffness": Field(0.05, "s", "averaging time of the wall-stiffness estimate (fixes.stiffness_adaptation, D25)", _pos),
     "controller.force_integral": Field(20.0, "1/s", "integral gain of the force error in contact, z1_x = -x_dot + Lambda_x (e_f + k_I int e_f) (fixes.stiffness_adaptation, D25)", _nonneg),
+    "controller.tau_velocity": Field(0.005, "s", "in contact along the wall normal, the velocity in z1 is J x_hat2 corrected toward the finite difference of the measured position, low-passed with this time constant (0 = off; fixes.stiffness_adaptation, D25)", _nonneg),
     # --- actuators and sensors (realism options; all off in the paper's presets) ---------
     "actuator.voltage_limit": Field(0.0, "V", "saturate each armature voltage to +-limit (0 = unlimited)", _nonneg),
     "actuator.current_limit": Field(0.0, "A", "drive current limit: the voltage is cut back so |I| <= limit (0 = unlimited)", _nonneg),

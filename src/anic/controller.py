@@ -24,7 +24,14 @@ reference F_ref = F_d + (F_e - F_d)|_entry e^{-(t - t_entry)/τ_F}, and bumpless
 an entry the reference velocity along the axis fades out, Ẋ_ref = b Ẋ_r, at an exit it fades in,
 Ẋ_ref = (1 - b) Ẋ_r, with b = e^{-(t - t_switch)/τ_s}, and the position error at the exit fades out
 of E*, e_off = (X_r - X)|_exit b (τ_s = ``controller.tau_switch``). As printed: e_off = 0, Ẋ_ref
-jumps. All adaptive laws are integrated with explicit Euler at the control period.
+jumps. D25 (``fixes.stiffness_adaptation``), along the constrained axis in contact:
+
+    K̂_e = (⟨F_e p⟩ + w0 K_e,nom) / (⟨p²⟩ + w0),  p = x - x_e           (running means, τ_K)
+    ẑ1,x = Ẋ_ref,x - (Jx̂2 + c)_x + Λ_x min(1, K_e,nom/K̂_e) (e_f + k_I ∫e_f)
+    c' = ((x_k - x_(k-1))/dt - Jx̂2 - c) / τ_v
+
+and the mode follows the arm (:func:`anic.contact.update_mode` with X, Ẋ_r, F_d). All adaptive
+laws are integrated with explicit Euler at the control period.
 """
 
 from __future__ import annotations
@@ -58,6 +65,7 @@ class ControllerParams:
     tau_switch: float
     tau_stiffness: float
     force_integral: float
+    tau_velocity: float
     net1: RBF
     net2: RBF
     wall: Wall  # the controller's knowledge of the wall: its position x_e and the nominal stiffness K_e
@@ -93,11 +101,13 @@ class ControllerState:
     k_num: object  # running mean of F_e pen (N m) while pressing (fixes.stiffness_adaptation)
     k_den: object  # running mean of pen^2 (m^2)
     f_int: object  # integral of the force error since the latest entry (N s)
+    X_prev: object  # the measured task position at the previous sample [m]
+    v_corr: object  # low-passed (finite-difference velocity - Jx̂2) along constrained axes in contact [m/s]
 
 
 def init(p: ControllerParams, n: int, n_nodes: int) -> ControllerState:
     z = jnp.zeros(n)
-    return ControllerState(jnp.zeros((n_nodes, n)), jnp.zeros((n_nodes, n)), z, z, z, z, jnp.zeros(()), z, z, z, z, z)
+    return ControllerState(jnp.zeros((n_nodes, n)), jnp.zeros((n_nodes, n)), z, z, z, z, jnp.zeros(()), z, z, z, z, z, z, z)
 
 
 #: prior weight of the nominal stiffness in the estimate, as a squared penetration [m^2]
@@ -127,7 +137,7 @@ def step(p: ControllerParams, s: ControllerState, X_r, dX_r, F_d, q, x2h, x3h, F
 
     if p.stiffness_adaptation:
         K_hat = stiffness_estimate(p, s)
-        scale = p.wall.K_e / K_hat
+        scale = jnp.minimum(p.wall.K_e / K_hat, 1.0)  # only ever lowered: a softer wall keeps Λ_x
         contact, entered = update_mode(s.contact, F_e, X_r, p.wall, X, dX_r, F_d)
     else:
         K_hat = jnp.full_like(F_d, p.wall.K_e)
@@ -150,7 +160,11 @@ def step(p: ControllerParams, s: ControllerState, X_r, dX_r, F_d, q, x2h, x3h, F
     f_int = jnp.where(in_c & (entered < 0.5), s.f_int + dt * (F_ref - F_e), 0.0) if p.stiffness_adaptation else s.f_int
     Lam = jnp.where(in_c, p.Lambda_contact * scale, p.Lambda_free)
     dX_ref = jnp.where(in_c, blend * dX_r, (1.0 - blend) * dX_r) if p.ref_velocity_contact else dX_r
-    z1 = (dX_ref - dXh) + Lam * (E_star + jnp.where(in_c, p.force_integral * f_int, 0.0))
+    if p.stiffness_adaptation:
+        dXc, v_corr = _contact_velocity(p, s, X, dXh, in_c, dt)
+    else:
+        dXc, v_corr = dXh, s.v_corr
+    z1 = (dX_ref - dXc) + Lam * (E_star + jnp.where(in_c, p.force_integral * f_int, 0.0))
 
     phi1 = features(p.net1, jnp.concatenate([X, dXh, E_star]))
     nn1 = output(s.W1, phi1)
@@ -181,7 +195,7 @@ def step(p: ControllerParams, s: ControllerState, X_r, dX_r, F_d, q, x2h, x3h, F
         s.W1 + dt * dW1,
         s.W2 + dt * dW2,
         contact,
-        offset * jnp.exp(-dt / (p.tau_force * jnp.sqrt(jnp.maximum(scale, 1.0)))),
+        offset * jnp.exp(-dt / p.tau_force),
         s_val,
         ds,
         jnp.ones(()),
@@ -189,6 +203,8 @@ def step(p: ControllerParams, s: ControllerState, X_r, dX_r, F_d, q, x2h, x3h, F
         blend * jnp.exp(-dt / p.tau_switch),
         *_stiffness_update(p, s, X, F_e, dt),
         f_int,
+        X,
+        v_corr,
     )
     out = dict(z1=z1, z2=z2, alpha=alpha, contact=contact, F_ref=F_ref, E_star=E_star, K_hat=K_hat,
                nn1=nn1, nn2=nn2, phi_alpha=phi_alpha, u_c1=u_c1, u_c2=u_c2)
@@ -204,3 +220,16 @@ def _stiffness_update(p: ControllerParams, s: ControllerState, X, F_e, dt):
     num = jnp.where(pressing, s.k_num + a * (F_e * pen - s.k_num), s.k_num)
     den = jnp.where(pressing, s.k_den + a * (pen * pen - s.k_den), s.k_den)
     return num, den
+
+
+def _contact_velocity(p: ControllerParams, s: ControllerState, X, dXh, in_c, dt):
+    """The task velocity ẑ1 uses in contact along the constrained axes (D25): Jx̂2 plus a correction
+    toward the finite difference of the measured position, low-passed with τ_v = ``tau_velocity``
+    (a complementary filter: the observer above 1/(2π τ_v), the measurement below). Against a wall
+    the arm barely moves and the observer's error ε_v acts as a force error ε_v / Λ_x,eff; the
+    correction removes its slow part. τ_v = 0 switches it off. Returns ``(velocity, correction)``."""
+    axes = (jnp.arange(X.shape[0]) == 0) & in_c  # the constrained axis (x), in contact
+    v_fd = (X - s.X_prev) / dt
+    a = jnp.where(p.tau_velocity > 0, dt / jnp.where(p.tau_velocity > 0, p.tau_velocity, 1.0), 0.0)
+    corr = jnp.where(axes & (s.contact > 0.5) & (s.started > 0.5), s.v_corr + a * ((v_fd - dXh) - s.v_corr), 0.0)
+    return dXh + corr, corr

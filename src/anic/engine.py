@@ -142,7 +142,7 @@ def build(cfg: dict[str, Any], *, observer_learn: bool = True, controller_learn:
         robot=robot0, K_T=motor0.K_T,
         **{k: _arr(cfg[f"{c}.{k}"]) for k in ("Lambda_free", "Lambda_contact", "K_c1", "K_c2", "rho_c1", "rho_c2",
                                               "k_W1", "k_W2", "delta_W1", "delta_W2", "tau_force", "tau_phi", "tau_switch",
-                                              "tau_stiffness", "force_integral")},
+                                              "tau_stiffness", "force_integral", "tau_velocity")},
         eps1=_arr(_layer(cfg["controller.rho_c1"], cfg["controller.layer_gain1"])),
         eps2=_arr(_layer(cfg["controller.rho_c2"], cfg["controller.layer_gain2"])),
         net1=net(3 * n), net2=net(6 * n), wall=Wall(wall.x_e, _arr(cfg["controller.K_e_nominal"]), _arr(0.0)),

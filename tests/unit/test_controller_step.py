@@ -24,14 +24,16 @@ def params():
 
 
 def _state(p, rng, contact=(0.0, 0.0), started=1.0, K_hat=5000.0):
-    """A state mid-run: weights, a force offset, a derivative estimate, fades and a stiffness
-    estimate K̂_e = K_hat (running means of a 10 mm press) with 0.04 N s of force integral."""
+    """A state mid-run: weights, a force offset, a derivative estimate, fades, a stiffness estimate
+    K̂_e = K_hat (running means of a 10 mm press), 0.04 N s of force integral, and the previous
+    position 12 µm off the contact pose of :func:`_contact_inputs` with a 5 mm/s velocity correction."""
     W1 = 0.8 * rng.standard_normal((20, 2))
     W2 = 0.8 * rng.standard_normal((20, 2))
     pen2 = np.array([1e-4, 0.0])
+    X_prev = fk(robot_dict(p.robot), np.array([0.35, 0.55])) - np.array([1.2e-5, -0.4e-5])
     return ctrl.ControllerState(W1, W2, np.array(contact), np.array([1.7, 0.0]), np.array([3.0, -2.0]),
                                 np.array([2.0, -1.5]), np.array(started), np.array([0.004, 0.0]), np.array([0.3, 0.0]),
-                                K_hat * pen2, pen2, np.array([0.04, 0.0]))
+                                K_hat * pen2, pen2, np.array([0.04, 0.0]), X_prev, np.array([0.005, 0.0]))
 
 
 def _settled(p, s, inputs, **flags):
@@ -54,7 +56,7 @@ def hand_step(p, s, X_r, dX_r, F_d, q, x2h, x3h, F_e, *, coupling_term=True, w2_
     K_nom = P["wall"]["K_e"]
     # D25: K̂_e from the running means of F_e p and p² (prior weight 1e-10 m² on the nominal K_e)
     K_hat = (S["k_num"] + 1e-10 * K_nom) / (S["k_den"] + 1e-10) if stiffness else np.full(2, K_nom)
-    scale = K_nom / K_hat
+    scale = np.minimum(K_nom / K_hat, 1.0)
     # contact mode (D13): enter on F_e > 0 with x_r >= x_e, leave when x_r < x_e; y never constrained;
     # D25: leave when the reference withdraws (moves out, behind the arm); enter while it presses ahead of
     # the arm, or while the arm presses harder than F_d and the reference moves in
@@ -81,7 +83,14 @@ def hand_step(p, s, X_r, dX_r, F_d, q, x2h, x3h, F_e, *, coupling_term=True, w2_
         else S["f_int"]
     Lam = np.where(contact > 0.5, P["Lambda_contact"] * scale, P["Lambda_free"])
     dX_ref = np.where(contact > 0.5, blend * dX_r, (1 - blend) * dX_r) if ref_velocity_contact else dX_r
-    z1 = dX_ref - dXh + Lam * (E_star + np.where(contact > 0.5, P["force_integral"] * f_int, 0.0))  # Eq. (44), D25
+    # D25: along x in contact (and in contact before), Jx̂2 corrected toward the finite difference of X
+    if stiffness and contact[0] > 0.5 and was and S["started"] > 0.5:
+        a = DT / P["tau_velocity"]
+        corr = np.array([S["v_corr"][0] + a * ((X[0] - S["X_prev"][0]) / DT - dXh[0] - S["v_corr"][0]), 0.0])
+    else:
+        corr = np.zeros(2) if stiffness else S["v_corr"]
+    dXc = dXh + (corr if stiffness else 0.0)
+    z1 = dX_ref - dXc + Lam * (E_star + np.where(contact > 0.5, P["force_integral"] * f_int, 0.0))  # Eq. (44), D25
     centers1, centers2, width = P["net1"]["centers"], P["net2"]["centers"], P["net1"]["width"]
     phi1 = rbf(np.concatenate([X, dXh, E_star]), centers1, width)
     nn1 = S["W1"].T @ phi1
@@ -120,11 +129,10 @@ def hand_step(p, s, X_r, dX_r, F_d, q, x2h, x3h, F_e, *, coupling_term=True, w2_
     pressing = (F_e > 0) & (pen > 0)
     k_num = np.where(pressing, S["k_num"] + a * (F_e * pen - S["k_num"]), S["k_num"])
     k_den = np.where(pressing, S["k_den"] + a * (pen**2 - S["k_den"]), S["k_den"])
-    tau_F = P["tau_force"] * np.sqrt(np.maximum(scale, 1.0))  # a softer wall gets a slower force ramp
     new = dict(W1=S["W1"] + DT * dW1, W2=S["W2"] + DT * dW2, contact=contact,
-               f_offset=offset * np.exp(-DT / tau_F), s_prev=s_val, ds=ds, started=1.0,
+               f_offset=offset * np.exp(-DT / P["tau_force"]), s_prev=s_val, ds=ds, started=1.0,
                x_offset=e_off * np.exp(-DT / P["tau_switch"]), blend=blend * np.exp(-DT / P["tau_switch"]),
-               k_num=k_num, k_den=k_den, f_int=f_int)
+               k_num=k_num, k_den=k_den, f_int=f_int, X_prev=X, v_corr=corr)
     out = dict(z1=z1, z2=z2, alpha=alpha, contact=contact, F_ref=F_ref, E_star=E_star, nn1=nn1, nn2=nn2,
                phi_alpha=phi_alpha, u_c1=u_c1, u_c2=u_c2, K_hat=K_hat)
     return new, u, out
@@ -285,7 +293,7 @@ def test_init_is_zero_weights_free_mode(params):
     s = ctrl.init(params, 2, 20)
     assert np.asarray(s.W1).shape == (20, 2) and np.asarray(s.W2).shape == (20, 2)
     for leaf in (s.W1, s.W2, s.contact, s.f_offset, s.s_prev, s.ds, s.started, s.x_offset, s.blend, s.k_num, s.k_den,
-                 s.f_int):
+                 s.f_int, s.X_prev, s.v_corr):
         assert np.all(np.asarray(leaf) == 0.0)
     s2 = params.init(2, 20)
     assert np.asarray(s2.W1).shape == (20, 2)
@@ -337,8 +345,8 @@ def test_stiffness_estimate_learns_the_pressed_wall_and_holds_it_off_the_wall(pa
 
 @pytest.mark.parametrize("K_hat", [200.0, 2000.0, 100000.0])
 def test_contact_gain_scales_with_the_estimated_stiffness(params, K_hat):
-    """D25: in contact ẑ1,x = b ẋ_r - ẋ̂ + Λ_x (K_e,nom / K̂_e) (e_f + k_I ∫e_f): the force loop's rate
-    Λ_x K_e stays Λ_x K_e,nom = 200 1/s on any wall."""
+    """D25: in contact ẑ1,x = b ẋ_r - ẋ̂ + Λ_x min(1, K_e,nom / K̂_e) (e_f + k_I ∫e_f): on a stiffer
+    wall the force loop's rate Λ_x K_e stays Λ_x K_e,nom = 200 1/s; on a softer one Λ_x is kept."""
     s = _state(params, np.random.default_rng(11), contact=(1.0, 0.0), K_hat=K_hat)
     inputs = _contact_inputs(params)
     out = _check(params, s, inputs)
@@ -347,7 +355,10 @@ def test_contact_gain_scales_with_the_estimated_stiffness(params, K_hat):
     f_int = float(s.f_int[0]) + DT * e_f
     K_est = float(out["K_hat"][0])
     assert K_est == pytest.approx(K_hat, rel=1e-4)  # the prior's weight is 1e-10 m² against p² = 1e-4 m²
-    expect = float(s.blend[0]) * inputs[1][0] - dXh[0] + 0.1 * (2000.0 / K_est) * (e_f + 20.0 * f_int)
+    X = fk(robot_dict(params.robot), inputs[3])
+    corr = 0.005 + (DT / 0.005) * ((X[0] - float(s.X_prev[0])) / DT - dXh[0] - 0.005)  # τ_v = 5 ms
+    expect = (float(s.blend[0]) * inputs[1][0] - (dXh[0] + corr)
+              + 0.1 * min(2000.0 / K_est, 1.0) * (e_f + 20.0 * f_int))
     assert float(out["z1"][0]) == pytest.approx(expect, rel=1e-9)
 
 
@@ -392,13 +403,33 @@ def test_force_integral_starts_at_entry_and_accumulates_in_contact(params):
     assert float(s.f_int[0]) == 0.0
 
 
-def test_a_softer_wall_gets_a_slower_force_ramp(params):
-    """D25: after an entry on a wall estimated softer than the nominal, F_ref - F_d decays with
-    τ_F sqrt(K_e,nom / K̂_e) (a 10x softer wall: 3.2x slower); on a stiffer one with τ_F."""
-    for K, slow in ((200.0, np.sqrt(10.0)), (20000.0, 1.0)):
-        s = _state(params, np.random.default_rng(14), K_hat=K)
-        inputs, _ = _press(params, K)
-        s, _, out = ctrl.step(params, s, *inputs, DT)
-        assert float(out["contact"][0]) == 1.0
-        off = float(out["F_ref"][0]) - 50.0
-        assert float(s.f_offset[0]) == pytest.approx(off * np.exp(-DT / (0.05 * slow)), rel=1e-6)
+
+
+def test_contact_velocity_follows_the_measured_position_below_its_corner(params):
+    """D25: in contact, along x, ẑ1 uses Jx̂2 + c with c' = ((x_k - x_(k-1))/dt - Jx̂2 - c)/τ_v,
+    τ_v = 5 ms: an observer biased by 0.2 m/s on an arm moving at 1 cm/s gives ẑ1 the measured
+    1 cm/s after a few τ_v (and 0 in free space, or with τ_v = 0, or without D25)."""
+    assert float(params.tau_velocity) == 0.005
+    rd = robot_dict(params.robot)
+    X_r, dX_r, F_d, q, _, x3h, F_e = _contact_inputs(params)
+    J = jac(rd, q)
+    v_true = np.array([0.01, 0.0])
+    x2h = np.linalg.solve(J, v_true + np.array([0.2, 0.0]))  # Jx̂2 = v + 0.2 m/s along x
+    results = {}
+    for name, p in (("on", params), ("off", params.replace(tau_velocity=0.0)), ("no D25", params.replace(stiffness_adaptation=False))):
+        s = _state(p, np.random.default_rng(15), contact=(1.0, 0.0)).replace(v_corr=np.zeros(2), f_offset=np.zeros(2))
+        s = s.replace(X_prev=fk(rd, q) - v_true * DT)
+        qk = q.copy()
+        for _ in range(40):  # 8 τ_v; the arm moves at v_true (q follows through J^-1)
+            s2, _, out = ctrl.step(p, s, X_r, np.zeros(2), F_d, qk, x2h, x3h, F_e, DT)
+            X_now = fk(rd, qk)
+            qk = qk + np.linalg.solve(jac(rd, qk), v_true) * DT
+            s = s2
+        results[name] = float(out["z1"][0]) - float(p.Lambda_contact[0]) * min(2000.0 / float(out["K_hat"][0]), 1.0) * (
+            float(out["E_star"][0]) + float(p.force_integral) * float(s.f_int[0]))
+        assert np.allclose(np.asarray(s.X_prev), X_now)
+    assert results["on"] == pytest.approx(-0.01, abs=2e-4)  # -ẋ seen as the measured 1 cm/s
+    assert results["off"] == pytest.approx(-0.21, abs=2e-3) and results["no D25"] == pytest.approx(-0.21, abs=2e-3)
+    s = _state(params, np.random.default_rng(16), contact=(0.0, 0.0))
+    s2, _, _ = ctrl.step(params, s, *_free_inputs(params), DT)
+    assert np.all(np.asarray(s2.v_corr) == 0.0)  # free space: no correction
