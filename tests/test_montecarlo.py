@@ -307,7 +307,7 @@ def test_resume_skips_finished_chunks_and_refuses_another_study(reference, tmp_p
             _study(out, **kw)
         assert e.value.key == "--out" and "different study" in str(e.value)
     # success thresholds are not part of the definition: the summary is simply recomputed
-    s = _study(out, overrides={"montecarlo.success_force_N": 0.001})
+    s = _study(out, overrides={"montecarlo.success_force_N": 1e-6})  # below any run
     assert s["success"]["count"] == 0 and s["failure_reasons"]["force_above_threshold"] == 6
     (tmp_path / "x").mkdir()
     (tmp_path / "x" / "metrics.json").write_text("{}")
