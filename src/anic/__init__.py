@@ -5,9 +5,11 @@ The public API (everything the ``anic`` command does is available from here):
 - scenarios: :func:`resolve`, :func:`load_scenario`, :data:`SCHEMA`, :data:`FIXES`, :class:`ConfigError`
 - numerics: :func:`build`, :func:`simulate`, :func:`simulate_batch`, :func:`stack`, :data:`SIGNALS`
 - runs: :func:`run`, :func:`write_run`, :func:`read_run`, :class:`RunResult`, :func:`compute_metrics`
-- robots: :class:`Planar2`, :func:`check_robot`, :func:`with_robot` (another arm in the same engine),
-  :func:`pytree` / :func:`static` (the frozen-dataclass decorator its parameters need)
-- a 1 kHz loop on a real arm: :class:`RealtimeController` (``reset``, ``step(q, F_e) -> u``)
+- robots: :class:`Planar2`, :func:`load_robot` (an n-joint chain from a URDF, needs ``pin``),
+  :func:`check_robot`, :func:`with_robot` (another arm in the same engine), :func:`pytree` /
+  :func:`static` (the frozen-dataclass decorator its parameters need)
+- a 1 kHz loop on a real arm: :class:`RealtimeController` (``reset``, ``step(q, F_e) -> u``); the
+  same loop against MuJoCo: :mod:`anic.twin` (needs ``anic[mujoco]``)
 """
 
 from importlib.metadata import PackageNotFoundError as _NotFound, version as _version
@@ -48,4 +50,5 @@ from .realtime import RealtimeController as RealtimeController
 from .metrics import METRICS as METRICS, compute as compute_metrics
 from ._pytree import pytree as pytree, static as static
 from .robots import Planar2 as Planar2, check_robot as check_robot
+from .robots.chain import Chain as Chain, load_robot as load_robot
 from .rundir import RunResult as RunResult, run as run, read as read_run, write as write_run
