@@ -231,5 +231,5 @@ def _contact_velocity(p: ControllerParams, s: ControllerState, X, dXh, in_c, dt)
     axes = (jnp.arange(X.shape[0]) == 0) & in_c  # the constrained axis (x), in contact
     v_fd = (X - s.X_prev) / dt
     a = jnp.where(p.tau_velocity > 0, dt / jnp.where(p.tau_velocity > 0, p.tau_velocity, 1.0), 0.0)
-    corr = jnp.where(axes & (s.contact > 0.5) & (s.started > 0.5), s.v_corr + a * ((v_fd - dXh) - s.v_corr), 0.0)
+    corr = jnp.where(axes & (s.contact > 0.5), s.v_corr + a * ((v_fd - dXh) - s.v_corr), 0.0)  # in contact since the last sample
     return dXh + corr, corr

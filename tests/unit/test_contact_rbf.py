@@ -48,12 +48,15 @@ DAMPED = contact.Wall(np.asarray(1.3), np.asarray(2000.0), np.asarray(50.0))
     (1.31, 0.2, 30.0),  # moving in: K p + B ṗ
     (1.31, -0.2, 10.0),  # moving out, slower than it springs back
     (1.31, -1.0, 0.0),  # moving out faster: the wall does not pull (clipped at 0)
+    (1.3, 0.2, 0.0),  # at the face, moving in: no penetration yet, no force
 ])
 def test_damped_wall_pushes_but_never_pulls(x, xdot, F):
     got = np.asarray(contact.wall_force(DAMPED, np.array([x, 0.7]), np.array([xdot, 0.3])))
     np.testing.assert_allclose(got, [F, 0.0], atol=1e-9)
-    # without a velocity the wall is the spring of Step 1
+    # without a velocity the wall is the spring of Step 1; a wall built without B_e has none
     np.testing.assert_allclose(np.asarray(contact.wall_force(DAMPED, np.array([x, 0.7])))[0], 2000.0 * max(x - 1.3, 0.0), atol=1e-9)
+    np.testing.assert_allclose(np.asarray(contact.wall_force(WALL, np.array([x, 0.7]), np.array([xdot, 0.3])))[0],
+                               2000.0 * max(x - 1.3, 0.0), atol=1e-9)
 
 
 # D25: (mode before, F_e[0], x_r[0], ẋ_r, arm x) -> mode after, with F_d = 50 N
@@ -67,6 +70,12 @@ ARM_RULES = [
     (0, 60.0, 1.35, 0.1, 1.36, 1),  # behind the arm, pressing more than F_d, moving in: enter
     (0, 60.0, 1.35, -0.1, 1.36, 0),  # ... but withdrawing: stay free (no re-entry after an exit)
     (0, 0.0, 1.37, 0.1, 1.29, 0),  # no force: stay free, as D13
+    # the boundaries of each comparison
+    (0, 40.0, 1.36, -0.1, 1.36, 1),  # x_r = x counts as ahead of the arm (>=)
+    (0, 60.0, 1.35, 0.0, 1.36, 1),  # a reference at rest does not move out (ẋ_r >= 0)
+    (0, 50.0, 1.35, 0.1, 1.36, 0),  # F_e = F_d is not harder than asked (>)
+    (1, 40.0, 1.36, -0.1, 1.36, 1),  # x_r = x is not behind the arm (<)
+    (1, 40.0, 1.35, 0.0, 1.36, 1),  # a reference at rest does not withdraw (ẋ_r < 0)
 ]
 
 

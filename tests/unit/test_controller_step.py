@@ -84,7 +84,7 @@ def hand_step(p, s, X_r, dX_r, F_d, q, x2h, x3h, F_e, *, coupling_term=True, w2_
     Lam = np.where(contact > 0.5, P["Lambda_contact"] * scale, P["Lambda_free"])
     dX_ref = np.where(contact > 0.5, blend * dX_r, (1 - blend) * dX_r) if ref_velocity_contact else dX_r
     # D25: along x in contact (and in contact before), Jx̂2 corrected toward the finite difference of X
-    if stiffness and contact[0] > 0.5 and was and S["started"] > 0.5:
+    if stiffness and contact[0] > 0.5 and was:
         a = DT / P["tau_velocity"]
         corr = np.array([S["v_corr"][0] + a * ((X[0] - S["X_prev"][0]) / DT - dXh[0] - S["v_corr"][0]), 0.0])
     else:
@@ -341,6 +341,24 @@ def test_stiffness_estimate_learns_the_pressed_wall_and_holds_it_off_the_wall(pa
     X_r, dX_r, F_d, q, x2h, x3h, F_e = _free_inputs(params)
     s2, _, _ = ctrl.step(params, s, X_r, dX_r, F_d, q, x2h, x3h, F_e, DT)  # off the wall: no force
     assert float(s2.k_num[0]) == float(s.k_num[0]) and float(s2.k_den[0]) == float(s.k_den[0])
+
+
+def test_stiffness_estimate_learns_only_while_pressing(params):
+    """The running means move only while F_e > 0 and p > 0: a small positive force past the wall
+    counts; no force past the wall, a force with the tip off the wall (p < 0, or p = 0 exactly) do
+    not."""
+    X_r, dX_r, F_d, q, x2h, x3h, _ = _contact_inputs(params)
+    x = float(fk(robot_dict(params.robot), q)[0])
+    s = params.init(2, 20)
+
+    def moved(p, F):
+        s2, _, _ = ctrl.step(p, s, X_r, dX_r, F_d, q, x2h, x3h, np.array([F, 0.0]), DT)
+        return float(s2.k_den[0]) != 0.0
+
+    at_face = params.replace(wall=params.wall.replace(x_e=np.asarray(x)))  # p = 0 exactly
+    beyond = params.replace(wall=params.wall.replace(x_e=np.asarray(x + 0.01)))  # p < 0
+    assert moved(params, 0.5) and not moved(params, 0.0)
+    assert not moved(at_face, 5.0) and not moved(beyond, 5.0)
 
 
 @pytest.mark.parametrize("K_hat", [200.0, 2000.0, 100000.0])

@@ -179,3 +179,23 @@ def test_stored_energy_and_power_terms(plant):
     tau_f = P["viscous"] * DQ + P["coulomb"] * np.tanh(DQ / P["v_smooth"])
     assert float(dis) == pytest.approx(np.sum(P["motor"]["R"] * I**2) + tau_f @ DQ, rel=1e-12)
     assert float(conv) == pytest.approx(np.sum((P["motor"]["K_T"] - P["motor"]["K_B"]) * I * DQ), rel=1e-12)
+
+
+@pytest.mark.parametrize("inside", [True, False])
+def test_a_damped_wall_dissipates_its_damping_power(plant, inside):
+    """With B_e > 0 the wall's non-conservative part (F_e - K_e p) ẋ counts as dissipated, in
+    contact; off the wall nothing is added (F_e = 0 and no spring)."""
+    P = np_tree(plant)
+    rd = robot_dict(plant.robot)
+    q = Q if inside else np.array([2.2, 0.9])
+    damped = plant.replace(wall=plant.wall.replace(B_e=np.asarray(35.0)))
+    x = plant_mod.PlantState(q, DQ, I)
+    X, dX = fk(rd, q), jac(rd, q) @ DQ
+    pen = X[0] - P["wall"]["x_e"]
+    assert (pen > 0) == inside and abs(dX[0]) > 0.05 and abs(dX[1]) > 0.05
+    F = max(P["wall"]["K_e"] * pen + 35.0 * dX[0], 0.0) if inside else 0.0
+    tau_f = P["viscous"] * DQ + P["coulomb"] * np.tanh(DQ / P["v_smooth"])
+    wall = (F - P["wall"]["K_e"] * pen) * dX[0] if inside else 0.0
+    _, dis, _ = plant_mod.power_balance(damped, T, x, U)
+    assert float(dis) == pytest.approx(np.sum(P["motor"]["R"] * I**2) + tau_f @ DQ + wall, rel=1e-12)
+    assert (abs(wall) > 1.0) == inside
