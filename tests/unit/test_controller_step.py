@@ -349,11 +349,11 @@ def test_stiffness_estimate_learns_only_while_pressing(params):
     not."""
     X_r, dX_r, F_d, q, x2h, x3h, _ = _contact_inputs(params)
     x = float(fk(robot_dict(params.robot), q)[0])
-    s = params.init(2, 20)
+    s = _state(params, np.random.default_rng(17))  # running means of an earlier press
 
     def moved(p, F):
         s2, _, _ = ctrl.step(p, s, X_r, dX_r, F_d, q, x2h, x3h, np.array([F, 0.0]), DT)
-        return float(s2.k_den[0]) != 0.0
+        return float(s2.k_den[0]) != float(s.k_den[0]) or float(s2.k_num[0]) != float(s.k_num[0])
 
     at_face = params.replace(wall=params.wall.replace(x_e=np.asarray(x)))  # p = 0 exactly
     beyond = params.replace(wall=params.wall.replace(x_e=np.asarray(x + 0.01)))  # p < 0
