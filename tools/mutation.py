@@ -227,7 +227,7 @@ EXAMPLES = [
     ("every spec of a run drawing from one stream", "perturb", "rng = _rng(seed, i, j)", "rng = _rng(seed, i)"),
     ("free-space metric window from 3 s instead of 2 s", "metrics", "FREE_AFTER_S = 2.0", "FREE_AFTER_S = 3.0"),
     ("observer metric window from 0.5 s instead of 1 s", "metrics", "OBSERVER_AFTER_S = 1.0", "OBSERVER_AFTER_S = 0.5"),
-    ("contact entered without F_e > 0", "contact", "jnp.where((F_e[0] > 0) & beyond, 1.0, 0.0)", "jnp.where(beyond, 1.0, 0.0)"),
+    ("contact entered without F_e > 0", "contact", "press = (F_e[0] > 0) & beyond", "press = beyond"),
     ("force-ramp time constant doubled", "controller", "jnp.exp(-dt / p.tau_force)", "jnp.exp(-dt / (2 * p.tau_force))"),
     ("figure plots ref - observed as ref - actual", "figures", "e_act = sig[ref][:, j] - sig[act][:, j]",
      "e_act = sig[ref][:, j] - sig[obs][:, j]"),
