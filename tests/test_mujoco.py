@@ -243,8 +243,9 @@ def test_closed_loop_against_mujoco_contact():
     docs/mujoco-check.md: 2.32 / 2.32 mm, 6.74 / 6.74 mN), and the loop is healthy."""
     ov = {"simulation.duration": 8.0}
     r = closed_loop("case1", ov, impedance=0.001)
-    m, ref = r["metrics"], anic.run("case1", ov).metrics
+    run = anic.run("case1", ov)
+    m, ref = r["metrics"], run.metrics
     assert not m["diverged"] and m["contact_entries"] == ref["contact_entries"] == 1
     for k in ("rms_pos_err_free_m", "rms_force_err_contact_N", "rms_vel_obs_err_rad_s"):
         assert m[k] == pytest.approx(ref[k], rel=0.02), k
-    np.testing.assert_allclose(r["signals"]["X"][:3000], np.asarray(anic.run("case1", ov).signals["X"][:3000]), atol=1e-6)
+    np.testing.assert_allclose(r["signals"]["X"][:3000], run.signals["X"][:3000], atol=1e-6)

@@ -39,7 +39,7 @@ from __future__ import annotations
 import jax.numpy as jnp
 
 from ._pytree import pytree, static
-from .contact import Wall, update_mode
+from .contact import Wall, constrained_axes, update_mode
 from .rbf import RBF, features, output
 from .robots.base import inv, norm
 
@@ -214,7 +214,7 @@ def step(p: ControllerParams, s: ControllerState, X_r, dX_r, F_d, q, x2h, x3h, F
 def _stiffness_update(p: ControllerParams, s: ControllerState, X, F_e, dt):
     """Running means of F_e pen and pen^2 with time constant τ_K while the arm presses (F_e > 0,
     pen = x - x_e > 0); held otherwise."""
-    pen = jnp.zeros_like(X).at[0].set(X[0] - p.wall.x_e)
+    pen = constrained_axes(X) * (X - p.wall.x_e)
     pressing = (F_e > 0) & (pen > 0)
     a = dt / p.tau_stiffness
     num = jnp.where(pressing, s.k_num + a * (F_e * pen - s.k_num), s.k_num)
@@ -228,7 +228,7 @@ def _contact_velocity(p: ControllerParams, s: ControllerState, X, dXh, in_c, dt)
     (a complementary filter: the observer above 1/(2π τ_v), the measurement below). Against a wall
     the arm barely moves and the observer's error ε_v acts as a force error ε_v / Λ_x,eff; the
     correction removes its slow part. τ_v = 0 switches it off. Returns ``(velocity, correction)``."""
-    axes = (jnp.arange(X.shape[0]) == 0) & in_c  # the constrained axis (x), in contact
+    axes = (constrained_axes(X) > 0.5) & in_c
     v_fd = (X - s.X_prev) / dt
     a = jnp.where(p.tau_velocity > 0, dt / jnp.where(p.tau_velocity > 0, p.tau_velocity, 1.0), 0.0)
     corr = jnp.where(axes & (s.contact > 0.5), s.v_corr + a * ((v_fd - dXh) - s.v_corr), 0.0)  # in contact since the last sample

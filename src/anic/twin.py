@@ -195,7 +195,7 @@ class MujocoArm:
         self.data = mujoco.MjData(self.model)
         self._act = current_callback(self.plant)
         self._passive = passive_callback(self.plant)
-        self._tip = self.model.body("link2").id
+        self._tip_geom = self.model.geom("tip").id
         self._wall = self.model.geom("wall").id
         self.reset()
 
@@ -239,7 +239,7 @@ class MujocoArm:
 
     def tip(self) -> np.ndarray:
         """End-effector position X = (world x, world z) [m]."""
-        p = self.data.xpos[self._tip] + self.data.xmat[self._tip].reshape(3, 3) @ np.array([float(self.plant.robot.l2), 0, 0])
+        p = self.data.geom_xpos[self._tip_geom]  # the tip sphere's centre
         return np.array([p[0], p[2]])
 
     def contact_force(self) -> np.ndarray:
