@@ -193,7 +193,7 @@ BAD = {
     "unknown_preset": (lambda tp: resolve("case9"), "", "case9"),
     "missing_file": (lambda tp: resolve(tp / "nope.toml"), "", "not found"),
     "bad_base": (lambda tp: resolve(_file(tp, 'base = "case7"\n')), "base", "case7"),
-    "bad_base_type": (lambda tp: resolve(_file(tp, "base = 2\n")), "base", "unknown preset"),
+    "bad_base_type": (lambda tp: resolve(_file(tp, "base = 2\n")), "base", "preset name or a path"),
     "unknown_variant": (lambda tp: resolve("case1", variant="printed"), "variant", "as_printed"),
     "lemniscate_offset_length": (lambda tp: resolve("case3", {"reference.lemniscate.offset": [0.25]}), "reference.lemniscate.offset", "must have 2 numbers"),
     # robot descriptions (issue 11): puma3 with its URDF replaced or its keys broken

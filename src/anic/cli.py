@@ -6,10 +6,12 @@
     anic compare PRESET|FILE.toml [--out DIR] [--only NAME,...] [--set KEY=VALUE]... [--no-figures]
     anic montecarlo PRESET|FILE.toml --runs N [--seed S] [--out DIR] [--perturb SPEC]... [--chunk K] [--batch W]
                     [--devices D] [--scheduler ADDRESS] [--set KEY=VALUE]... [--no-figures]
+    anic tune PRESET|FILE.toml [--minutes M | --generations G] [--population P] [--draws K] [--heldout M]
+              [--controller NAME] [--seed S] [--out DIR] [--devices D] [--set KEY=VALUE]... [--no-figures]
     anic presets
 
 Exit status: 0 success, 2 bad input (one line naming the key), 3 the run diverged (``run``).
-``compare`` and ``montecarlo`` exit 0 once they complete, also when some entries or runs diverged:
+``compare``, ``montecarlo`` and ``tune`` exit 0 once they complete, also when some entries or runs diverged:
 for them a divergence is a result, counted on stderr and in comparison.md / summary.json.
 """
 
@@ -32,6 +34,7 @@ _PRESET_DOCS = {
     "case1_payload": "Case 1 with an unknown 2 kg payload and link masses +-50 % off (docs/results.md)",
     "case1_stiff_wall": "Case 1 against a 20 kN/m wall (docs/results.md)",
     "case1_soft_wall": "Case 1 against a 500 N/m wall (docs/results.md)",
+    "light_arm": "Case 1 on two uniform 1 kg rods (a URDF): the paper's gains diverge within 0.1 s; `anic tune light_arm` finds gains (docs/tuning.md)",
     "puma3": "PUMA 560, three joints with gears and rotor inertia (URDF): a tilted circle across a table, pressing 20 N (docs/own-arm.md)",
     "puma6": "PUMA 560, all six joints, the pose task: puma3's table with the tool held pointing down (docs/own-arm.md)",
 }
@@ -124,11 +127,7 @@ def cmd_montecarlo(a) -> int:
         overrides["montecarlo.seed"] = a.seed
     if a.devices is None:
         a.devices = 1 if a.scheduler else 2
-    if a.devices > 1 and "xla_force_host_platform_device_count" not in os.environ.get("XLA_FLAGS", ""):
-        # CPU devices for the batch split; read when JAX creates its CPU client (nothing has run yet:
-        # set before resolve, whose checks of a URDF arm run JAX). Put first: XLA stops reading flags
-        # at a token it does not know.
-        os.environ["XLA_FLAGS"] = (f"--xla_force_host_platform_device_count={a.devices} " + os.environ.get("XLA_FLAGS", "")).strip()
+    _host_devices(a.devices)
     resolve(a.scenario, overrides, a.variant)  # validate before anything is written
     enable_compilation_cache()
     out = Path(a.out) if a.out else Path("out") / f"montecarlo_{Path(a.scenario).stem}"
@@ -136,6 +135,33 @@ def cmd_montecarlo(a) -> int:
                         variant=a.variant, scheduler=a.scheduler, figures=not a.no_figures, devices=a.devices, log=_log)
     sys.stdout.write(summary_markdown(summary))
     _log(f"wrote {out}/ (runs.parquet, runs.csv, summary.json, summary.md, config.toml{', figures/' if not a.no_figures else ''}, chunks/)")
+    return 0
+
+
+def _host_devices(devices: int) -> None:
+    """CPU devices for the batch split; read when JAX creates its CPU client (nothing has run yet:
+    call before resolve, whose checks of a URDF arm run JAX). Put first: XLA stops reading flags
+    at a token it does not know."""
+    if devices > 1 and "xla_force_host_platform_device_count" not in os.environ.get("XLA_FLAGS", ""):
+        os.environ["XLA_FLAGS"] = (f"--xla_force_host_platform_device_count={devices} " + os.environ.get("XLA_FLAGS", "")).strip()
+
+
+def cmd_tune(a) -> int:
+    from .studies.tune import tune
+
+    if a.devices < 1:
+        raise ConfigError("--devices", f"must be an integer >= 1, got {a.devices}")
+    _host_devices(a.devices)
+    overrides = _overrides(a.set)
+    resolve(a.scenario, overrides)  # validate before anything is written
+    enable_compilation_cache()
+    out = Path(a.out) if a.out else Path("out") / f"tune_{Path(a.scenario).stem}" + (f"_{a.controller}" if a.controller else "")
+    s = tune(a.scenario, overrides, out=out, controller=a.controller, minutes=a.minutes, generations=a.generations,
+             population=a.population, draws=a.draws, heldout=a.heldout, seed=a.seed, devices=a.devices,
+             figures=not a.no_figures, log=_log)
+    sys.stdout.write((out / "report.md").read_text())
+    _log(f"wrote {out}/ (tuned.toml, report.md, history.parquet, tune.json{', convergence.png' if not a.no_figures else ''}); "
+         f"run the result with: anic run {out / 'tuned.toml'}")
     return 0
 
 
@@ -197,6 +223,23 @@ def parser() -> argparse.ArgumentParser:
     mc.add_argument("--scheduler", metavar="ADDRESS", help="run the chunks on this Dask distributed scheduler (tcp://host:port)")
     mc.add_argument("--no-figures", action="store_true", help="skip figures/")
     mc.set_defaults(func=cmd_montecarlo)
+    tu = sub.add_parser("tune", help="CMA-ES search of a controller's gains over Monte Carlo draws; writes tuned.toml (docs/tuning.md)")
+    tu.add_argument("scenario", help="preset name or path to a scenario .toml (its [tune] table and montecarlo.perturb are used)")
+    tu.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a scenario key, e.g. --set tune.quantile=0.5 (repeatable)")
+    budget = tu.add_mutually_exclusive_group()
+    budget.add_argument("--minutes", type=float, default=None, metavar="M", help="time budget of this invocation (default 10)")
+    budget.add_argument("--generations", type=int, default=None, metavar="G", help="stop after G generations in all (reproducible: same seed, same result)")
+    tu.add_argument("--population", type=int, default=None, metavar="P", help="candidates per generation (default tune.population, 16)")
+    tu.add_argument("--draws", type=int, default=None, metavar="K", help="training draws per candidate (default tune.draws, 8)")
+    tu.add_argument("--heldout", type=int, default=None, metavar="M", help="held-out draws of the report (default tune.heldout, 64)")
+    tu.add_argument("--controller", default=None, choices=["anic", "anic_hgo", "impedance_ct", "hybrid_pi"],
+                    help="the closed loop to tune (default: the scenario's controller.kind, anic)")
+    tu.add_argument("--seed", type=int, default=None, metavar="S", help="seed of the search and the draws (default tune.seed, 0)")
+    tu.add_argument("--out", help="output directory (default: out/tune_<scenario>[_<controller>]); rerun with the same one to resume")
+    tu.add_argument("--devices", type=int, default=2, metavar="D",
+                    help="split each generation's batch over D host devices (default 2, both cores of a 2-core machine); part of the definition")
+    tu.add_argument("--no-figures", action="store_true", help="skip convergence.png")
+    tu.set_defaults(func=cmd_tune)
     c = sub.add_parser("config", help="print the fully resolved scenario as TOML (every key, units in comments)")
     scenario_args(c)
     c.set_defaults(func=cmd_config)

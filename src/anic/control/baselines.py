@@ -193,9 +193,18 @@ class HighGainObserver:
         return new, jnp.zeros(3 * q.shape[0])
 
 
-def hgo(cfg: dict[str, Any], *, eps: float = HGO_EPS, a1: float = HGO_A1, a2: float = HGO_A2) -> HighGainObserver:
-    """The high-gain observer with the scenario's nominal plant (``plant.nominal.*``)."""
+def hgo(cfg: dict[str, Any], *, eps: float | None = None, a1: float = HGO_A1, a2: float = HGO_A2) -> HighGainObserver:
+    """The high-gain observer with the scenario's nominal plant (``plant.nominal.*``); ``eps`` [s]
+    defaults to 1 / ``baselines.hgo_pole`` (60 rad/s: :data:`HGO_EPS`)."""
+    eps = 1.0 / cfg["baselines.hgo_pole"] if eps is None else eps
     return HighGainObserver(robot=_robot(cfg), motor=_motor(cfg), a1=_arr(a1), a2=_arr(a2), eps=_arr(eps))
+
+
+def _pole(cfg: dict[str, Any], pole):
+    """The free-space pole [rad/s] per axis: ``pole``, else ``baselines.pole``, else ``controller.Lambda_free``."""
+    if pole is None:
+        pole = cfg["baselines.pole"] or cfg["controller.Lambda_free"]
+    return _arr(pole) * jnp.ones(len(cfg["initial.q"]))
 
 
 # --- 2. impedance control with computed torque ---------------------------------------------------
@@ -289,17 +298,20 @@ class ImpedanceCT:
         return new, u, out
 
 
-def impedance_ct(cfg: dict[str, Any], *, pole=None, force_pole: float = IMPEDANCE_FORCE_POLE,
-                 current_bandwidth: float = CURRENT_BANDWIDTH):
+def impedance_ct(cfg: dict[str, Any], *, pole=None, force_pole: float | None = None,
+                 current_bandwidth: float | None = None):
     """``(ImpedanceCT, HighGainObserver)`` for a resolved scenario.
 
-    ``pole`` [rad/s] (free-space triple pole, per axis; default ``controller.Lambda_free``),
-    ``force_pole`` [rad/s] (contact triple pole) and the scenario's ``environment.K_e`` set the
-    impedance (class docstring); the nominal motor and ``current_bandwidth`` the current loop."""
+    ``pole`` [rad/s] (free-space triple pole, per axis; default ``baselines.pole``, whose 0 means
+    ``controller.Lambda_free``), ``force_pole`` [rad/s] (contact triple pole; default
+    ``baselines.force_pole``, 15 = :data:`IMPEDANCE_FORCE_POLE`) and the scenario's
+    ``environment.K_e`` set the impedance (class docstring); the nominal motor and
+    ``current_bandwidth`` (default ``baselines.current_bandwidth``) the current loop."""
     motor = _motor(cfg)
     ones = jnp.ones(len(cfg["initial.q"]))
-    p = _arr(cfg["controller.Lambda_free"] if pole is None else pole) * ones
-    pf = _arr(force_pole)
+    p = _pole(cfg, pole)
+    pf = _arr(cfg["baselines.force_pole"] if force_pole is None else force_pole)
+    current_bandwidth = cfg["baselines.current_bandwidth"] if current_bandwidth is None else current_bandwidth
     K_e = _arr(cfg["environment.K_e"])
     M_d = K_e / (3.0 * pf**2) * ones
     K_pI, K_iI = current_gains(motor, current_bandwidth)
@@ -407,19 +419,23 @@ class HybridPI:
         return new, u, out
 
 
-def hybrid_pi(cfg: dict[str, Any], *, pole=None, force_pole: float = HYBRID_FORCE_POLE,
-              lambda_ref: float = HYBRID_LAMBDA_REF, current_bandwidth: float = CURRENT_BANDWIDTH):
+def hybrid_pi(cfg: dict[str, Any], *, pole=None, force_pole: float | None = None,
+              lambda_ref: float | None = None, current_bandwidth: float | None = None):
     """``(HybridPI, HighGainObserver)`` for a resolved scenario (gains: class docstring).
 
-    ``pole`` [rad/s]: free-axis triple pole (default ``controller.Lambda_free``); ``force_pole``
-    [rad/s]: force-loop triple pole for the apparent mass ``lambda_ref`` [kg] against the
-    scenario's ``environment.K_e``, which fixes K_pf = 3 p_f² Λ_ref/K_e − 1, K_vf = 3 p_f and
+    ``pole`` [rad/s]: free-axis triple pole (default ``baselines.pole``, 0 = ``controller.Lambda_free``);
+    ``force_pole`` [rad/s]: force-loop triple pole (default ``baselines.force_pole``, 15 =
+    :data:`HYBRID_FORCE_POLE`) for the apparent mass ``lambda_ref`` [kg] (default
+    ``baselines.lambda_ref``, 1.6 = :data:`HYBRID_LAMBDA_REF`) against the scenario's
+    ``environment.K_e``, which fixes K_pf = 3 p_f² Λ_ref/K_e − 1, K_vf = 3 p_f and
     K_if = p_f³ Λ_ref/K_e."""
     motor = _motor(cfg)
     ones = jnp.ones(len(cfg["initial.q"]))
-    p = _arr(cfg["controller.Lambda_free"] if pole is None else pole) * ones
+    p = _pole(cfg, pole)
+    lambda_ref = cfg["baselines.lambda_ref"] if lambda_ref is None else lambda_ref
+    current_bandwidth = cfg["baselines.current_bandwidth"] if current_bandwidth is None else current_bandwidth
     w2 = _arr(cfg["environment.K_e"]) / _arr(lambda_ref)
-    pf = _arr(force_pole)
+    pf = _arr(cfg["baselines.force_pole"] if force_pole is None else force_pole)
     K_pI, K_iI = current_gains(motor, current_bandwidth)
     ctrl = HybridPI(
         robot=_robot(cfg), motor=motor, wall=_wall(cfg),
@@ -444,7 +460,7 @@ def build_baseline(cfg: dict[str, Any], name: str):
     (with or without a current sensor): K_c1 = 500 N s/m asks for a velocity loop of hundreds of
     rad/s, which the model-free HGO's lagging estimate cannot close; it runs with
     ``controller.K_c1 = [10, 10]`` (tests/test_baselines.py)."""
-    m = build(cfg)
+    m = build({**cfg, "controller.kind": "anic"})
     if name == "anic_hgo":
         return m.replace(observer=hgo(cfg))
     if name == "impedance_ct":

@@ -97,8 +97,15 @@ def build(cfg: dict[str, Any], *, observer_learn: bool = True, controller_learn:
     The keyword flags build ablations of the same loop: ``observer_learn`` /
     ``controller_learn`` False freeze the network weights at zero, ``robust`` False drops
     u_c1 and u_c2, ``true_states`` True feeds the controller the true q̇ and I instead of the
-    observer's x̂2, x̂3 (the observer still runs and is recorded).
+    observer's x̂2, x̂3 (the observer still runs and is recorded). A scenario whose
+    ``controller.kind`` names a baseline gets that baseline (:func:`anic.control.baselines.build_baseline`).
     """
+    if cfg["controller.kind"] != "anic":
+        from ..control.baselines import build_baseline
+
+        if observer_learn and controller_learn and robust and not true_states:
+            return build_baseline(cfg, cfg["controller.kind"])
+        raise ConfigError("controller.kind", f"the ablation flags of build() apply to the ANIC, not to {cfg['controller.kind']!r}")
     fx = {k: bool(cfg[f"fixes.{k}"]) for k in FIXES}
     n = len(cfg["initial.q"])
     nodes = int(cfg["networks.nodes"])

@@ -219,6 +219,9 @@ SCHEMA: dict[str, Field] = {
     "observer.gamma": Field(0.05, "-", "observer e-modification gain gamma (Eq. 34)", _nonneg),
     "observer.inputs": Field("scaled", "-", "network input: scaled (angles wrapped to ±pi and divided by pi, velocities / 2 rad/s, currents / 10 A; D23) or raw (x1, x̂2, x̂3) as in Table 1", None, ("raw", "scaled")),
     # --- controller (Sec. 4, Steps 3-4) ---------------------------------------------------
+    "controller.kind": Field("anic", "-", "the closed loop that run, montecarlo and tune build: the NAO + ANIC (anic) or a baseline of anic compare "
+                             "(anic_hgo, impedance_ct, hybrid_pi; their gains: the baselines.* keys)", None,
+                             ("anic", "anic_hgo", "impedance_ct", "hybrid_pi")),
     "controller.Lambda_free": _joint([10.0, 10.0], "1/s", "Lambda in free space (Eq. 42, Step 3)", _pos),
     "controller.Lambda_contact": _joint([0.1, 10.0], "m/(N s) on x, 1/s on y", "Lambda in contact (Eq. 42, Step 3); with fixes.stiffness_adaptation it acts as Lambda_x K_e_nominal / K_e_hat (D25)", _pos),
     "controller.K_c1": _joint([500.0, 500.0], "N s/m", "K_c1 in the virtual control alpha (Eq. 50)", _pos),
@@ -249,6 +252,27 @@ SCHEMA: dict[str, Field] = {
     "sensors.seed": Field(0, "-", "seed of the sensor noise (same seed, same noise)", lambda v: None if v >= 0 else "must be >= 0"),
     # --- corrections ------------------------------------------------------------------
     **{f"fixes.{k}": Field(True, "-", v) for k, v in FIXES.items()},
+    # --- the baselines' design parameters (``anic.control.baselines``; their gains follow from these) ---
+    "baselines.pole": Field(0.0, "rad/s", "impedance_ct, hybrid_pi: free-space triple pole p of every task axis (0 = controller.Lambda_free)", _nonneg),
+    "baselines.force_pole": Field(15.0, "rad/s", "impedance_ct, hybrid_pi: triple pole p_f of the force loop in contact", _pos),
+    "baselines.current_bandwidth": Field(300.0, "rad/s", "impedance_ct, hybrid_pi: double pole of the PI current loop on the nominal motor", _pos),
+    "baselines.hgo_pole": Field(60.0, "rad/s", "anic_hgo, impedance_ct, hybrid_pi: double pole 1/eps of the high-gain observer", _pos),
+    "baselines.lambda_ref": Field(1.6, "kg", "hybrid_pi: apparent mass along the wall normal for which the force gains are designed", _pos),
+    # --- gain tuning (``anic tune``, docs/tuning.md; ignored by ``anic run``) ---
+    "tune.keys": Field([], "-", "what to tune, one search dimension each: KEY=[lo, hi] (the value; every element of a list key), "
+                       "KEY[j]=[lo, hi] (element j), KEY*=[lo, hi] (a factor on the scenario's value); log scale if lo > 0; "
+                       "empty: the controller's default set (docs/tuning.md)", lambda v: _check_tune_keys(v), items="string"),
+    "tune.weights": Field(["rms_pos_err_free_m=1", "rms_force_err_contact_N=1", "rms_orient_err_free_rad=1", "voltage_excess=1", "rms_voltage_step_V=0.01"],
+                          "-", "objective terms METRIC=WEIGHT: a run scores the sum of weight * metric / scale (scales in docs/tuning.md)",
+                          lambda v: _check_tune_weights(v), items="string"),
+    "tune.quantile": Field(0.9, "-", "the objective of a candidate is this quantile of its runs' scores over the training draws", lambda v: None if 0 <= v <= 1 else "must be in [0, 1]"),
+    "tune.draws": Field(8, "-", "training draws K: plants from montecarlo.perturb, the same for every candidate", _pos_int),
+    "tune.heldout": Field(64, "-", "held-out draws M for the report (never seen while tuning)", lambda v: None if v >= 0 else "must be >= 0"),
+    "tune.population": Field(16, "-", "CMA-ES population (candidates per generation)", lambda v: None if v >= 2 else "must be an integer >= 2"),
+    "tune.sigma": Field(0.2, "-", "initial CMA-ES step size in the unit box of the search space (the bounds map to [0, 1])", lambda v: None if 0 < v <= 1 else "must be in (0, 1]"),
+    "tune.seed": Field(0, "-", "seed of the search (CMA-ES samples) and of the draws", lambda v: None if v >= 0 else "must be >= 0"),
+    "tune.divergence_penalty": Field(1000.0, "-", "score of a diverged run at t = T (rising to twice this for a divergence at t = 0); an empty metric window scores this", _pos),
+    "tune.voltage_limit": Field(0.0, "V", "for the voltage_excess term: voltages above this count (0 = actuator.voltage_limit; the term is 0 if both are 0)", _nonneg),
     # --- Monte Carlo studies (``anic montecarlo``, docs/montecarlo.md; ignored by ``anic run``) ---
     "montecarlo.perturb": Field([], "-", "perturbations KEY*=DIST, KEY+=DIST or KEY=DIST, DIST uniform(lo, hi) or normal(mean, std[, lo, hi]); --perturb adds to them",
                                 lambda v: _check_perturb(v), items="string"),
@@ -258,6 +282,27 @@ SCHEMA: dict[str, Field] = {
     "montecarlo.success_force_N": Field(2.5, "N", "success needs rms_force_err_contact_N <= this (and no divergence)", _pos),
     "montecarlo.vary_sensor_seed": Field(False, "-", "give run i its own sensors.seed (drawn from SeedSequence(seed, spawn_key=(i,))) instead of the scenario's"),
 }
+
+
+def _check_tune_keys(specs: list[str]) -> str | None:
+    from ..studies.tune import parse_dimension  # lazily: tune imports this module
+
+    for text in specs:
+        try:
+            parse_dimension(text)
+        except ConfigError as e:
+            return f"bad tune key {_one_line(repr(text))}: {e.problem}"
+    return None
+
+
+def _check_tune_weights(terms: list[str]) -> str | None:
+    from ..studies.tune import parse_weights
+
+    try:
+        parse_weights(terms)
+    except ConfigError as e:
+        return e.problem
+    return None
 
 
 def _check_perturb(specs: list[str]) -> str | None:
@@ -270,7 +315,7 @@ def _check_perturb(specs: list[str]) -> str | None:
             return f"bad perturbation {_one_line(repr(text))}: {e.problem}"
     return None
 
-PRESETS = ("case1", "case2", "case3", "case1_realistic", "case1_payload", "case1_stiff_wall", "case1_soft_wall", "puma3", "puma6")
+PRESETS = ("case1", "case2", "case3", "case1_realistic", "case1_payload", "case1_stiff_wall", "case1_soft_wall", "light_arm", "puma3", "puma6")
 
 
 def variant_name(cfg: dict[str, Any]) -> str:
@@ -404,10 +449,12 @@ def _preset_text(name: str) -> str:
     return resources.files("anic.scenario.presets").joinpath(f"{name}.toml").read_text()
 
 
-def load_scenario(source: str | Path) -> dict[str, Any]:
+def load_scenario(source: str | Path, _seen: tuple[str, ...] = ()) -> dict[str, Any]:
     """Read a preset name (``case1``) or a TOML file into a flat dict of overrides.
 
-    A file may name a preset to start from with a top-level ``base = "case2"`` key.
+    A file may name a scenario to start from with a top-level ``base`` key: a preset
+    (``base = "case2"``) or another scenario file, relative to this file's folder
+    (``base = "../light_arm.toml"``; ``anic tune`` writes its tuned.toml so).
     """
     src = str(source)
     if src in PRESETS:
@@ -425,9 +472,18 @@ def load_scenario(source: str | Path) -> dict[str, Any]:
             flat[key] = str(Path(str(here.joinpath(flat[key]))).resolve())
     base = flat.pop("base", None)
     if base is not None:
-        if base not in PRESETS or base == src:
-            raise ConfigError("base", f"unknown preset {base!r}; expected one of {', '.join(p for p in PRESETS if p != src)}")
-        flat = {**load_scenario(base), **flat}
+        me = src if src in PRESETS else str(Path(src).resolve())
+        if not isinstance(base, str):
+            raise ConfigError("base", f"must be a preset name or a path to a .toml file, got {base!r}")
+        if base not in PRESETS:
+            path = Path(base) if Path(base).is_absolute() or src in PRESETS else Path(src).resolve().parent / base
+            if path.suffix != ".toml" or not path.is_file():
+                raise ConfigError("base", f"unknown preset or file {base!r}; expected one of {', '.join(p for p in PRESETS if p != src)} "
+                                          "or a .toml file relative to this scenario's folder")
+            base = str(path.resolve())
+        if base in (*_seen, me):
+            raise ConfigError("base", f"{base!r} is its own base (through {' -> '.join((*_seen, me))}); remove the loop")
+        flat = {**load_scenario(base, (*_seen, me)), **flat}
     return flat
 
 

@@ -103,7 +103,8 @@ def compare(source: str | Path = "case1", overrides: dict[str, Any] | None = Non
     ``comparison.md``, ``comparison.csv`` and overlay figures if ``out`` is given."""
     say = log or (lambda s: None)
     names = select(only)
-    cfg = resolve(source, overrides)
+    # every entry is named: a scenario's controller.kind (a tuned baseline's) does not pick one here
+    cfg = {**resolve(source, overrides), "controller.kind": "anic"}
     results: dict[str, RunResult] = {}
     t_all = time.perf_counter()
     for i, name in enumerate(names, 1):

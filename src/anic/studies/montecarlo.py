@@ -93,16 +93,27 @@ def _prepare(study: dict, specs: list[Spec], i: int):
         cfg = resolve(None, {**base, **overrides})
     except ConfigError as e:
         return params, None, str(e)
+    why = _limit_problem(cfg, overrides)
+    if why:
+        return params, None, why
+    return params, _force_flags(build(cfg), set(overrides)), ""
+
+
+def _limit_problem(cfg: dict, overrides: dict) -> str:
+    """Why a drawn run cannot join the batch ('' if it can): a perturbed limit drawn as 0."""
     for key in _LIMIT_KEYS:
         if key in overrides and not cfg[key] > 0:
-            return params, None, f"`{key}`: sampled {cfg[key]:g}; 0 means no limit, which would change the compiled structure, so a perturbed limit must stay > 0"
-    m = build(cfg)
-    keys = set(overrides)
+            return f"`{key}`: sampled {cfg[key]:g}; 0 means no limit, which would change the compiled structure, so a perturbed limit must stay > 0"
+    return ""
+
+
+def _force_flags(m, keys: set):
+    """The model with the sensor flags forced on that a perturbed noise or filter key needs (see _NOISE_KEYS)."""
     if keys & set(_NOISE_KEYS) and not m.sensors.noisy:
         m = m.replace(sensors=m.sensors.replace(noisy=True))
     if keys & set(_FILTER_KEYS) and not m.sensors.filtered:
         m = m.replace(sensors=m.sensors.replace(filtered=True))
-    return params, m, ""
+    return m
 
 
 def _structure(m):
@@ -467,18 +478,20 @@ def build_figures(rows: list[dict], succ: list[bool], param_cols: list[str], pos
 
 
 class _Progress:
-    def __init__(self, total: int, done: int, log: Callable[[str], None]):
-        self.total, self.done0, self.done, self.failed, self.log = total, done, done, 0, log
-        self.t0 = time.perf_counter()
+    """Chunks done: a progress bar in a terminal, else one line per chunk (:class:`anic.studies.progress.Progress`)."""
+
+    def __init__(self, total: int, done: int, log: Callable[[str], None], enabled: bool | None = None):
+        from .progress import Progress
+
+        self.failed = 0
+        self.bar = Progress(total, "montecarlo", "runs", log, initial=done, enabled=enabled)
 
     def update(self, rows: list[dict], c: int, n_chunks: int) -> None:
-        self.done += len(rows)
         self.failed += sum(r["status"] != "ok" for r in rows)
-        el = time.perf_counter() - self.t0
-        new = self.done - self.done0
-        eta = el / new * (self.total - self.done) if new else math.nan
-        self.log(f"montecarlo: chunk {c + 1}/{n_chunks} done, {self.done}/{self.total} runs "
-                 f"({self.failed} invalid or diverged so far), {el:.1f} s elapsed, ETA {eta:.0f} s")
+        self.bar.update(len(rows), f"chunk {c + 1}/{n_chunks} done ({self.failed} invalid or diverged so far)")
+
+    def close(self) -> None:
+        self.bar.close()
 
 
 def _check_out(out: Path, definition: dict) -> bool:
@@ -520,12 +533,13 @@ def _connect(address: str, timeout: float):
 def run_study(source: str | Path | None = "case1", overrides: dict | None = None, *, runs: int, out: str | Path,
               perturb: Iterable[str] = (), seed: int | None = None, chunk: int = DEFAULT_CHUNK, batch: int = DEFAULT_BATCH,
               variant: str | None = None, scheduler: str | None = None, figures: bool = True, devices: int = 1,
-              scheduler_timeout: float = 20.0, log: Callable[[str], None] | None = None) -> dict:
+              scheduler_timeout: float = 20.0, log: Callable[[str], None] | None = None, progress: bool | None = None) -> dict:
     """Run (or resume) a Monte Carlo study into ``out`` and return its summary (summary.json).
 
     The base scenario is ``resolve(source, overrides, variant)``; its ``montecarlo.perturb``
     list is extended by ``perturb``; ``seed`` overrides ``montecarlo.seed``. Raises
-    :class:`ConfigError` on bad input (a bad spec, no perturbation, a different study in ``out``)."""
+    :class:`ConfigError` on bad input (a bad spec, no perturbation, a different study in ``out``).
+    ``progress``: a progress bar on stderr (None: when stderr is a terminal; else ``log`` gets a line per chunk)."""
     say = log or (lambda s: None)
     ov = dict(overrides or {})
     if seed is not None:
@@ -580,7 +594,7 @@ def run_study(source: str | Path | None = "case1", overrides: dict | None = None
             say(f"montecarlo: resuming {out}: {len(rows_of)} of {nc} chunks already done")
         say(f"montecarlo: {runs} runs x {base['simulation.duration']:g} s in {nc} chunks of {chunk} "
             f"(batch width {W}{f', {devices} devices' if devices > 1 else ''}{', on ' + scheduler if scheduler else ''}); {len(todo)} chunks to run")
-        prog = _Progress(runs, sum(len(v) for v in rows_of.values()), say)
+        prog = _Progress(runs, sum(len(v) for v in rows_of.values()), say, progress)
         t0 = time.perf_counter()
         if client is None:
             for c in todo:
@@ -600,6 +614,7 @@ def run_study(source: str | Path | None = "case1", overrides: dict | None = None
                     rows_of[c] = rows
                     prog.update(rows, c, nc)
         wall = time.perf_counter() - t0
+        prog.close()
     finally:
         if client is not None:
             client.close()

@@ -1,0 +1,221 @@
+"""Gain tuning (anic.studies.tune, ``anic tune``): the search space and objective, a search that must
+find a gain, the outputs, resume and reproducibility, and bad input.
+
+Every simulating test uses 6 s of Case 1 (a free-space window from 2 s and a settled contact from
+~4.2 s) and the same batch shape (population 4 x 2 draws = 8 lanes), so the batched loop is
+compiled once in this process."""
+
+from __future__ import annotations
+
+import json
+import math
+import pickle
+import tomllib
+
+import numpy as np
+import pytest
+
+from anic.scenario.config import ConfigError, resolve
+from anic.studies import tune as tu
+from conftest import call_cli
+
+SCENARIO = {"simulation.duration": 6.0}
+TINY = dict(population=4, draws=2, heldout=2, figures=False)
+
+
+# --------------------------------------------------------------------------- search space
+
+
+@pytest.mark.parametrize("text, problem", [
+    ("controller.K_c1", "expected KEY=[lo, hi]"),
+    ("controller.K_c1=[10]", "expected KEY=[lo, hi]"),
+    ("controller.K_c1=[10, 1]", "lo < hi"),
+    ("controller.K_c1*=[0, 10]", "factor's bounds must be > 0"),
+    ("controller.K_c1=[a, 10]", "must be numbers"),
+    ("controller.K_cl=[1, 10]", "did you mean"),  # a near miss is named
+    ("simulation.dt=[1e-4, 1e-3]", "number of samples"),
+    ("networks.nodes=[5, 40]", "int"),
+    ("tune.quantile=[0.5, 0.9]", "define the search"),
+    ("controller.rho_c1[0]=[1, 10]", "element index needs a list key"),
+])
+def test_bad_dimensions_are_refused_naming_the_entry(text, problem):
+    with pytest.raises(ConfigError) as e:
+        tu.parse_dimension(text)
+    assert problem in str(e.value) and "\n" not in str(e.value)
+
+
+def test_unit_box_maps_to_the_bounds_on_a_log_scale():
+    d = tu.parse_dimension("controller.K_c1*=[0.1, 10]")
+    assert d.factor and d.log and d.index is None
+    assert d.from_unit(0.0) == pytest.approx(0.1) and d.from_unit(1.0) == pytest.approx(10.0)
+    assert d.from_unit(0.5) == pytest.approx(1.0)  # the geometric mean
+    assert d.to_unit(1.0) == pytest.approx(0.5) and d.to_unit(1e6) == 1.0  # clipped
+    lin = tu.parse_dimension("plant.friction.v_smooth=[-1, 1]")
+    assert not lin.log and lin.from_unit(0.75) == pytest.approx(0.5) and lin.to_unit(0.5) == pytest.approx(0.75)
+
+
+def test_candidate_keys_factor_element_and_value():
+    cfg = resolve("puma3")
+    dims = [tu.parse_dimension(t) for t in ("controller.Lambda_contact*=[0.1, 10]", "controller.K_c1[1]=[100, 10000]", "controller.rho_c2=[1, 100]")]
+    u = np.array([dims[0].to_unit(2.0), dims[1].to_unit(500.0), dims[2].to_unit(7.0)])
+    ov = tu.candidate_overrides(dims, cfg, u)
+    # a factor keeps the per-axis units of a mixed key (m/(N s) on the normal, 1/s along the table)
+    assert ov["controller.Lambda_contact"] == pytest.approx([2 * x for x in cfg["controller.Lambda_contact"]])
+    assert ov["controller.K_c1"] == pytest.approx([cfg["controller.K_c1"][0], 500.0, cfg["controller.K_c1"][2]])
+    assert ov["controller.rho_c2"] == pytest.approx(7.0)
+    assert all(d.start(cfg) == pytest.approx(x) for d, x in zip(dims, (1.0, 2000.0, 2.0)))
+
+
+def test_default_sets_leave_out_switched_off_terms_and_fit_each_controller():
+    keys, notes = tu.default_keys(resolve("case1_realistic"))  # tau_velocity = 0 there
+    assert not any(k.startswith("controller.tau_velocity") for k in keys) and any("tau_velocity" in n for n in notes)
+    assert any(k.startswith("observer.gains") for k in keys)
+    for kind in ("impedance_ct", "hybrid_pi", "anic_hgo"):
+        keys, _ = tu.default_keys(resolve("case1", {"controller.kind": kind}))
+        assert "baselines.hgo_pole=[15, 400]" in keys and not any(k.startswith("observer.") for k in keys)
+        assert (kind == "anic_hgo") == any(k.startswith("controller.K_c1") for k in keys)
+    # every default dimension is a valid entry and contains the scenario's own setting
+    cfg = resolve("case1")
+    for texts in tu.DEFAULT_KEYS.values():
+        for t in texts:
+            d = tu.parse_dimension(t)
+            assert d.lo <= d.start({**cfg, "controller.Lambda_free": [10.0, 10.0]}) <= d.hi, t
+
+
+# --------------------------------------------------------------------------- objective
+
+
+def _row(status="ok", **kw):
+    from anic.metrics import ONLINE_KEYS
+
+    r = {k: 0.0 for k in ONLINE_KEYS}
+    r.update(status=status, diverged=status == "diverged", diverged_at_s=math.nan, voltage_excess=0.0)
+    r.update(kw)
+    return r
+
+
+def test_score_weights_scales_and_penalties():
+    cfg = resolve("case1")  # success thresholds 0.02 m, 2.5 N
+    w = tu.parse_weights(["rms_pos_err_free_m=1", "rms_force_err_contact_N=2", "rms_voltage_step_V=0.5"])
+    s = tu.score(_row(rms_pos_err_free_m=0.01, rms_force_err_contact_N=1.25, rms_voltage_step_V=2.0), cfg, w, pose=False)
+    assert s == pytest.approx(0.5 + 1.0 + 1.0)
+    P = cfg["tune.divergence_penalty"]
+    early, late = (tu.score(_row("diverged", diverged_at_s=t), cfg, w, False) for t in (0.1, 40.0))
+    assert P < late < early <= 2 * P  # diverging later is better, and worse than any finished run
+    assert tu.score(_row(rms_force_err_contact_N=math.nan), cfg, w, False) == P  # no contact window: cannot pass
+    assert tu.score(_row("invalid"), cfg, w, False) == P
+    # the orientation term counts in a pose task only
+    wo = tu.parse_weights(["rms_pos_err_free_m=1", "rms_orient_err_free_rad=1"])
+    assert tu.score(_row(rms_orient_err_free_rad=math.nan), cfg, wo, pose=False) == 0.0
+    assert tu.score(_row(rms_orient_err_free_rad=0.02), cfg, wo, pose=True) == pytest.approx(2.0)
+    assert tu.aggregate(np.arange(11.0), 0.9) == pytest.approx(9.0)
+
+
+def test_voltage_excess_counts_above_the_limit():
+    cfg = resolve("case1", {"tune.voltage_limit": 50.0})
+    assert tu.voltage_excess(_row(max_abs_voltage_V=75.0), cfg) == pytest.approx(0.5)
+    assert tu.voltage_excess(_row(max_abs_voltage_V=40.0), cfg) == 0.0
+    assert tu.voltage_excess(_row(max_abs_voltage_V=75.0), resolve("case1")) == 0.0  # no limit known: no term
+    sat = resolve("case1_realistic")  # the actuator's 48 V: the saturated fraction counts
+    assert tu.voltage_excess(_row(max_abs_voltage_V=48.0, saturated_fraction=0.25), sat) == pytest.approx(0.25)
+
+
+@pytest.mark.parametrize("terms, problem", [
+    (["rms_pos_err=1"], "did you mean 'rms_pos_err_free_m'"),
+    (["rms_pos_err_free_m"], "METRIC=WEIGHT"),
+    (["rms_pos_err_free_m=-1"], ">= 0"),
+    (["rms_pos_err_free_m=x"], "number"),
+    (["rms_pos_err_free_m=0"], "weight > 0"),
+])
+def test_bad_weights_are_refused(terms, problem):
+    with pytest.raises(ConfigError) as e:
+        resolve("case1", {"tune.weights": terms})
+    assert problem in str(e.value) and "tune.weights" in str(e.value)
+
+
+# --------------------------------------------------------------------------- searches
+
+
+@pytest.fixture(scope="module")
+def detuned(tmp_path_factory):
+    """Case 1 with Λ in free space detuned 20x down (0.5 1/s: the arm lags the circle by ~2 cm); the
+    search may move Λ_free only. 3 generations."""
+    out = tmp_path_factory.mktemp("tune") / "detuned"
+    ov = {**SCENARIO, "controller.Lambda_free": [0.5, 0.5], "tune.keys": ["controller.Lambda_free=[0.2, 50]"], "tune.sigma": 0.3}
+    s = tu.tune("case1", ov, out=out, generations=4, **TINY)
+    return out, ov, s
+
+
+def test_a_detuned_gain_is_found_again(detuned):
+    """The search must raise Λ_free: the objective falls well below the detuned scenario's, and the gain
+    it picks is far above 0.5 1/s (a search that maximised, or did not apply the candidate, fails)."""
+    out, ov, s = detuned
+    before, after = s["before"]["train"], s["after"]["train"]
+    assert after["objective"] < 0.5 * before["objective"]
+    assert after["rms_pos_err_free_m_p90"] < 0.5 * before["rms_pos_err_free_m_p90"]
+    k = s["best"]["overrides"]["controller.Lambda_free"]
+    assert k[0] == k[1] and k[0] > 3.0
+    hist = tu.read_history(out)
+    assert len(hist) == 4 * 4 and min(h["objective"] for h in hist) == pytest.approx(after["objective"])
+
+
+def test_outputs_tuned_toml_runs_the_best_candidate(detuned, tmp_path):
+    out, ov, s = detuned
+    for name in ("tuned.toml", "report.md", "history.parquet", "tune.json", "manifest.json", "state.pkl"):
+        assert (out / name).is_file(), name
+    cfg = resolve(out / "tuned.toml")
+    want = resolve("case1", {**ov, **s["best"]["overrides"], "tune.population": 4, "tune.draws": 2, "tune.heldout": 2})
+    assert cfg == want  # base = case1 + --set keys + the tuning's settings + tuned keys
+    assert tomllib.loads((out / "tuned.toml").read_text())["base"] == "case1"
+    js = json.loads((out / "tune.json").read_text())
+    assert js["after"]["train"]["objective"] == pytest.approx(s["after"]["train"]["objective"])
+    rep = (out / "report.md").read_text()
+    assert "held-out" in rep and "`controller.Lambda_free`" in rep and "Wilson" in rep
+    # the report's success counts are those of the criterion on the stored rows
+    st = pickle.loads((out / "state.pkl").read_bytes())
+    assert len(st["best_heldout"]) == 2 and s["after"]["heldout"]["runs"] == 2
+
+
+def test_same_seed_same_result_and_resume_goes_on(detuned, tmp_path):
+    """2 generations, then a second invocation to 3, gives the 3-generation search exactly."""
+    out0, ov, s0 = detuned
+    out = tmp_path / "resumed"
+    tu.tune("case1", ov, out=out, generations=2, **TINY)
+    logs = []
+    s = tu.tune("case1", ov, out=out, generations=4, log=logs.append, **TINY)
+    assert any("resuming" in x for x in logs)
+    assert s["best"]["overrides"] == s0["best"]["overrides"]
+    assert s["after"]["train"]["objective"] == s0["after"]["train"]["objective"]
+    assert [h["objective"] for h in tu.read_history(out)] == [h["objective"] for h in tu.read_history(out0)]
+    # a different definition in the same directory is refused
+    with pytest.raises(ConfigError, match="different tuning"):
+        tu.tune("case1", ov, out=out, generations=4, **{**TINY, "draws": 3})
+
+
+def test_nothing_better_keeps_the_scenario(tmp_path):
+    """A space that holds only worse gains (Λ_free far below the paper's 10 1/s): tuned.toml keeps the scenario's
+    gains and says so; the incumbent is never worse than the start."""
+    out = tmp_path / "worse"
+    s = tu.tune("case1", {**SCENARIO, "tune.keys": ["controller.Lambda_free=[0.2, 0.5]"]}, out=out, generations=1, **TINY)
+    assert s["best"]["overrides"] == {} and s["after"]["train"] == s["before"]["train"]
+    assert "holds them unchanged" in (out / "tuned.toml").read_text()
+    assert resolve(out / "tuned.toml")["controller.Lambda_free"] == [10.0, 10.0]
+
+
+# --------------------------------------------------------------------------- the command
+
+
+@pytest.mark.parametrize("argv, text", [
+    (["tune", "case1", "--minutes", "0"], "--minutes"),
+    (["tune", "case1", "--generations", "0"], "--generations"),
+    (["tune", "case1", "--minutes", "1", "--generations", "2"], "not allowed with"),
+    (["tune", "case1", "--controller", "pid"], "--controller"),
+    (["tune", "case1", "--set", "tune.keys=['controller.K_c1=[5]']"], "tune.keys"),
+    (["tune", "case1", "--set", "tune.population=1"], "tune.population"),
+    (["tune", "case1", "--population", "3", "--draws", "3", "--devices", "2"], "--devices"),
+])
+def test_bad_input_one_line_exit_2(argv, text, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    rc, out, err = call_cli(argv + ["--out", str(tmp_path / "o")])
+    assert rc == 2 and out == "" and len(err.strip().splitlines()) == 1 and text in err, err
+    assert not (tmp_path / "o").exists()
