@@ -158,3 +158,46 @@ def test_hgo_converges_on_an_exact_model(cfg10):
     e2s, _ = _run_observer(obs, lambda t: q0 + A * jnp.sin(w * t), lambda t: jnp.zeros(2), obs.motor, 3000, dt, q0)
     lag = float(obs.a1 * obs.eps / obs.a2) * A * w**2
     assert np.max(np.abs(e2s[1000:])) <= 1.2 * lag + 1e-3
+
+
+def test_baselines_design_keys_set_the_gains_and_default_to_the_documented_constants():
+    """The baselines.* keys (tuned by `anic tune`) reach every gain through the pole placement; their
+    defaults are the module's documented constants, so the hand designs are unchanged."""
+    from anic.scenario.config import SCHEMA
+
+    assert SCHEMA["baselines.force_pole"].default == B.IMPEDANCE_FORCE_POLE == B.HYBRID_FORCE_POLE
+    assert SCHEMA["baselines.current_bandwidth"].default == B.CURRENT_BANDWIDTH
+    assert SCHEMA["baselines.hgo_pole"].default == pytest.approx(1 / B.HGO_EPS)
+    assert SCHEMA["baselines.lambda_ref"].default == B.HYBRID_LAMBDA_REF
+    cfg = anic.resolve("case1")
+    imp, hgo = B.impedance_ct(cfg)
+    pf, K_e = 15.0, 2000.0
+    assert np.allclose(imp.M_d, K_e / (3 * pf**2)) and np.allclose(imp.K_d, 3 * 10.0**2 * imp.M_d)  # pole 0 -> Lambda_free = 10
+    assert float(hgo.eps) == pytest.approx(1 / 60)
+    c2 = anic.resolve("case1", {"baselines.pole": 4.0, "baselines.force_pole": 30.0, "baselines.current_bandwidth": 600.0,
+                                "baselines.hgo_pole": 120.0, "baselines.lambda_ref": 0.8})
+    imp2, hgo2 = B.impedance_ct(c2)
+    assert np.allclose(imp2.M_d, K_e / (3 * 30.0**2)) and np.allclose(imp2.K_d, 3 * 4.0**2 * imp2.M_d)
+    assert np.allclose(imp2.K_fi, 10.0) and float(hgo2.eps) == pytest.approx(1 / 120)
+    m = anic.resolve("case1")
+    assert np.allclose(imp2.K_pI, 2 * 600 * m["plant.nominal.L"][0] - m["plant.nominal.R"][0])
+    hyb2, _ = B.hybrid_pi(c2)
+    w2 = K_e / 0.8
+    assert np.allclose(hyb2.K_pf, 3 * 30.0**2 / w2 - 1) and np.allclose(hyb2.k_p, 3 * 4.0**2)
+
+
+def test_controller_kind_builds_the_baseline_for_run():
+    """controller.kind (written by anic tune into a tuned baseline's scenario) makes build() and so
+    anic run / montecarlo / tune use that closed loop; compare still names its entries itself."""
+    from anic.studies.compare import ENTRIES
+
+    cfg = anic.resolve("case1", {"controller.kind": "hybrid_pi", "simulation.duration": 0.01})
+    m = anic.build(cfg)
+    assert isinstance(m.controller, B.HybridPI) and isinstance(m.observer, B.HighGainObserver) and m.measured_current
+    assert isinstance(anic.build({**cfg, "controller.kind": "anic_hgo"}).observer, B.HighGainObserver)
+    with pytest.raises(anic.ConfigError, match="ablation"):
+        anic.build(cfg, robust=False)
+    c, m_anic = ENTRIES["anic"].make({**cfg, "controller.kind": "anic"})
+    assert not isinstance(m_anic.controller, B.HybridPI)
+    with pytest.raises(anic.ConfigError, match="controller.kind"):
+        anic.resolve("case1", {"controller.kind": "pid"})

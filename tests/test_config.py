@@ -261,3 +261,19 @@ def test_boundary_layer_width_is_rho_over_the_layer_gain():
         assert float(c.eps1) == pytest.approx(eps1) and float(c.eps2) == pytest.approx(eps2)
     c = build(resolve("case1", {"controller.rho_c1": 0.0})).controller
     assert float(c.eps1) == 1.0  # rho = 0: no term, and no 0/0 at z = 0
+
+
+def test_base_may_be_another_scenario_file(tmp_path):
+    """`base` names a preset or a .toml relative to the file (tuned.toml of anic tune uses it); loops are refused."""
+    (tmp_path / "sub").mkdir()
+    (tmp_path / "a.toml").write_text('base = "case2"\n[environment]\nx_e = 1.2\n')
+    (tmp_path / "sub" / "b.toml").write_text('base = "../a.toml"\n[force]\nF_d = 30.0\n')
+    cfg = resolve(tmp_path / "sub" / "b.toml")
+    assert cfg["environment.x_e"] == 1.2 and cfg["force.F_d"] == 30.0 and cfg["force.amplitude"] == 20.0  # case2's
+    (tmp_path / "l1.toml").write_text('base = "l2.toml"\n')
+    (tmp_path / "l2.toml").write_text('base = "l1.toml"\n')
+    with pytest.raises(ConfigError, match="its own base"):
+        resolve(tmp_path / "l1.toml")
+    (tmp_path / "c.toml").write_text('base = "missing.toml"\n')
+    with pytest.raises(ConfigError, match="missing.toml"):
+        resolve(tmp_path / "c.toml")

@@ -219,3 +219,17 @@ def test_bad_input_one_line_exit_2(argv, text, tmp_path, monkeypatch):
     rc, out, err = call_cli(argv + ["--out", str(tmp_path / "o")])
     assert rc == 2 and out == "" and len(err.strip().splitlines()) == 1 and text in err, err
     assert not (tmp_path / "o").exists()
+
+
+def test_the_command_writes_a_tuning_that_anic_run_takes(tmp_path, monkeypatch):
+    monkeypatch.setenv("ANIC_CACHE_DIR", "off")
+    out = tmp_path / "t"
+    argv = ["tune", "case1", "--set", "simulation.duration=6.0", "--set", "tune.keys=['controller.Lambda_free*=[0.5, 2]']",
+            "--generations", "1", "--population", "4", "--draws", "2", "--heldout", "2", "--devices", "1", "--out", str(out)]
+    rc, stdout, err = call_cli(argv)
+    assert rc == 0, err
+    assert stdout.startswith("# anic tune: anic") and "ETA" in err  # the report; plain progress lines (not a terminal)
+    assert (out / "convergence.png").stat().st_size > 5000
+    rc, stdout, err = call_cli(["run", str(out / "tuned.toml"), "--out", str(tmp_path / "run"), "--no-figures"])
+    assert rc == 0, err
+    assert json.loads(stdout)["rms_pos_err_free_m"] < 0.02

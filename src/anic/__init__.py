@@ -5,6 +5,7 @@ The public API (everything the ``anic`` command does is available from here):
 - scenarios: :func:`resolve`, :func:`load_scenario`, :data:`SCHEMA`, :data:`FIXES`, :class:`ConfigError`
 - numerics: :func:`build`, :func:`simulate`, :func:`simulate_batch`, :func:`stack`, :data:`SIGNALS`
 - runs: :func:`run`, :func:`write_run`, :func:`read_run`, :class:`RunResult`, :func:`compute_metrics`
+- gains: :func:`tune` (CMA-ES over scenario keys, robust over Monte Carlo draws; ``anic tune``)
 - robots: :class:`Planar2`, :func:`load_robot` (an n-joint chain from a URDF, needs ``pin``),
   :func:`check_robot`, :func:`with_robot` (another arm in the same engine), :func:`pytree` /
   :func:`static` (the frozen-dataclass decorator its parameters need)
@@ -53,3 +54,4 @@ from ._pytree import pytree as pytree, static as static
 from .world.robots import Planar2 as Planar2, check_robot as check_robot
 from .world.robots.chain import Chain as Chain, load_robot as load_robot
 from .scenario.rundir import RunResult as RunResult, run as run, read as read_run, write as write_run
+from .studies.tune import tune as tune

@@ -611,7 +611,7 @@ def _write_outputs(out: Path, source, ov: dict, base: dict, dims: list[Dimension
     buf = io.BytesIO()
     pq.write_table(table, buf)
     _atomic_write(out / "history.parquet", buf.getvalue())
-    _atomic_write(out / "tune.json", json.dumps(summary, indent=2, default=_json_default).replace("NaN", "null") + "\n")
+    _atomic_write(out / "tune.json", json.dumps(_no_nan(summary), indent=2, allow_nan=False, default=_json_default) + "\n")
     _atomic_write(out / "report.md", report_markdown(summary, dims, base, state))
     if figures:
         fig = convergence_figure(hist, summary["before"]["train"]["objective"], definition)
@@ -619,7 +619,20 @@ def _write_outputs(out: Path, source, ov: dict, base: dict, dims: list[Dimension
     return summary
 
 
+def _no_nan(x):
+    """NaN (an empty metric window) as JSON null."""
+    if isinstance(x, dict):
+        return {k: _no_nan(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_no_nan(v) for v in x]
+    if isinstance(x, (float, np.floating)) and x != x:
+        return None
+    return x
+
+
 def report_markdown(s: dict, dims: list[Dimension], base: dict, state: dict) -> str:
+    from ..scenario.config import is_pose
+
     d = s["definition"]
     crit = s["criterion"]
     q = f"p{100 * d['quantile']:g}"
@@ -648,7 +661,7 @@ def report_markdown(s: dict, dims: list[Dimension], base: dict, state: dict) -> 
              f"(Monte Carlo runs 0..{d['draws'] - 1}), {d['heldout']} held-out draws (runs {HELDOUT_OFFSET}.., never seen while tuning). "
              f"Objective: the {q} over the draws of the run score "
              + " + ".join(f"{w:g} · {k}" + (f" / {base[SCALES[k]] if isinstance(SCALES.get(k), str) else SCALES[k]:g}" if k in SCALES else "")
-                          for k, w in d["weights"].items() if w)
+                          for k, w in d["weights"].items() if w and (k != "rms_orient_err_free_rad" or is_pose(base)))
              + f"; a diverged run scores {d['divergence_penalty']:g}·(2 − t_div/T). Success: not diverged, position RMS ≤ "
                f"{crit['success_pos_m']:g} m and force RMS ≤ {crit['success_force_N']:g} N (Wilson 95 % intervals).", "",
              head, "|---|" + "---:|" * len(sets)]
