@@ -157,6 +157,9 @@ def test_a_detuned_gain_is_found_again(detuned):
     assert k[0] == k[1] and k[0] > 3.0
     hist = tu.read_history(out)
     assert len(hist) == 4 * 4 and min(h["objective"] for h in hist) == pytest.approx(after["objective"])
+    # the population moves toward the good gains (a search that climbed would drift away from them)
+    med = [np.median([h["objective"] for h in hist if h["generation"] == g]) for g in (1, 4)]
+    assert med[1] < 0.7 * med[0], med
 
 
 def test_outputs_tuned_toml_runs_the_best_candidate(detuned, tmp_path):
@@ -174,6 +177,10 @@ def test_outputs_tuned_toml_runs_the_best_candidate(detuned, tmp_path):
     # the report's success counts are those of the criterion on the stored rows
     st = pickle.loads((out / "state.pkl").read_bytes())
     assert len(st["best_heldout"]) == 2 and s["after"]["heldout"]["runs"] == 2
+    # the held-out plants are other draws than the training ones
+    key = "rms_pos_err_free_m"
+    assert {r[key] for r in st["base_heldout"]}.isdisjoint({r[key] for r in st["base_train"]})
+    assert {r[key] for r in st["best_heldout"]}.isdisjoint({r[key] for r in st["best"]["rows"]})
 
 
 def test_same_seed_same_result_and_resume_goes_on(detuned, tmp_path):
@@ -200,6 +207,12 @@ def test_nothing_better_keeps_the_scenario(tmp_path):
     assert s["best"]["overrides"] == {} and s["after"]["train"] == s["before"]["train"]
     assert "holds them unchanged" in (out / "tuned.toml").read_text()
     assert resolve(out / "tuned.toml")["controller.Lambda_free"] == [10.0, 10.0]
+
+
+def test_a_time_budget_stops_before_the_next_generation_would_overrun(tmp_path):
+    """--minutes: after the first generation, a next one (and the held-out call) would not fit into 1.2 s."""
+    s = tu.tune("case1", {**SCENARIO, "tune.keys": ["controller.Lambda_free*=[0.5, 2]"]}, out=tmp_path / "m", minutes=0.02, **TINY)
+    assert s["generations"] == 1
 
 
 # --------------------------------------------------------------------------- the command
