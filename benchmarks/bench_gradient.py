@@ -37,6 +37,8 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=3)
     ap.add_argument("--step0", type=float, default=0.05, help="first step length in the unit box")
     ap.add_argument("--out", default=None, help="write the result as JSON here")
+    ap.add_argument("--cma-only", type=float, default=None, metavar="SECONDS",
+                    help="skip the gradient part; continue CMA-ES for this many seconds")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="the --set keys the tuning was run with")
     a = ap.parse_args()
 
@@ -86,7 +88,14 @@ def main() -> None:
                       else (np.asarray(y) - np.asarray(x)) / e[i] for x, y in zip(la, lb)]
                 tang.append(jax.tree_util.tree_unflatten(jax.tree_util.tree_structure(m0[k]), tl))
         stack = lambda ms: jax.tree_util.tree_map(lambda *xs: np.stack(xs), *ms)  # noqa: E731
-        out, dout = jvp(stack(prim), stack(tang))
+        P_, T_ = stack(prim), stack(tang)
+        n_dev = jax.local_device_count()
+        if n_dev > 1 and len(prim) % n_dev == 0:  # split the lanes over the host devices, as anic tune does
+            from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+            sh = NamedSharding(Mesh(np.array(jax.local_devices()), ("lanes",)), PartitionSpec("lanes"))
+            P_, T_ = jax.device_put(P_, sh), jax.device_put(T_, sh)
+        out, dout = jvp(P_, T_)
         out = {k: np.asarray(v).reshape(len(dims), K) for k, v in out.items()}
         dout = {k: np.asarray(v).reshape(len(dims), K) for k, v in dout.items() if np.asarray(v).dtype != jax.dtypes.float0}
         # score and its derivative per draw (ok runs; the terms of tu.score)
@@ -107,6 +116,8 @@ def main() -> None:
         return g, bool(np.any(out["diverged"]))
 
     log = []
+    if a.cma_only is not None:
+        return _cma(a, d, ov, man, M, a.cma_only, tu)
     t0 = time.perf_counter()
     f0, _ = objective(u)
     log.append({"step": 0, "objective": f0, "t_s": time.perf_counter() - t0})
@@ -136,21 +147,25 @@ def main() -> None:
     held = ev.run([(tu.candidate_overrides(dims, base, u), tu.HELDOUT_OFFSET + j) for j in range(M)])
     st_g = tu._rows_stats(held, base, weights, pose, q)
     print(f"gradient: {spent:.0f} s, training objective {f0:.5g}, held-out objective {st_g['objective']:.5g}, success {st_g['success']}/{M}", flush=True)
-    # CMA-ES for the same wall time, from a copy of the directory
+    res = {"scenario": a.scenario, "start_objective": state["best"]["objective"], "gradient": {"log": log, "wall_s": spent, "heldout": st_g},
+           "cma": _cma(a, d, ov, man, M, spent, tu)}
+    if a.out:
+        Path(a.out).write_text(json.dumps(tu._no_nan(res), indent=2, default=float) + "\n")
+
+
+def _cma(a, d, ov, man, M, seconds, tu):
+    """CMA-ES continued for ``seconds`` from a copy of the tuning directory."""
     cdir = d.parent / (d.name + "_cma_continued")
     shutil.rmtree(cdir, ignore_errors=True)
     shutil.copytree(d, cdir)
     t1 = time.perf_counter()
     s = tu.tune(a.scenario, {k: v for k, v in ov.items() if k not in ("tune.population", "tune.draws", "tune.heldout", "tune.seed", "controller.kind")},
                 out=cdir, controller=man["controller"], population=man["population"], draws=man["draws"], heldout=M,
-                seed=man["seed"], minutes=spent / 60.0 + 1e-3, devices=man["devices"], figures=False)
+                seed=man["seed"], minutes=seconds / 60.0 + 1e-3, devices=man["devices"], figures=False)
     st_c = s["after"]["heldout"]
-    print(f"cma continued: {time.perf_counter() - t1:.0f} s, training objective {s['after']['train']['objective']:.5g}, "
-          f"held-out objective {st_c['objective']:.5g}, success {st_c['success']}/{M}", flush=True)
-    res = {"scenario": a.scenario, "start_objective": state["best"]["objective"], "gradient": {"log": log, "wall_s": spent, "heldout": st_g},
-           "cma": {"wall_s": time.perf_counter() - t1, "train_objective": s["after"]["train"]["objective"], "heldout": st_c}}
-    if a.out:
-        Path(a.out).write_text(json.dumps(tu._no_nan(res), indent=2, default=float) + "\n")
+    print(f"cma continued: {time.perf_counter() - t1:.0f} s, {s['generations']} generations in all, training objective "
+          f"{s['after']['train']['objective']:.5g}, held-out objective {st_c['objective']:.5g}, success {st_c['success']}/{M}", flush=True)
+    return {"wall_s": time.perf_counter() - t1, "generations": s["generations"], "train_objective": s["after"]["train"]["objective"], "heldout": st_c}
 
 
 if __name__ == "__main__":

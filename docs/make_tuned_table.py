@@ -1,6 +1,7 @@
 """The tuned-against-tuned table of docs/results.md from docs/tuned/<scenario>_<controller>/tune.json
 (written by docs/make_tuned.sh): held-out numbers of each controller before (its hand design) and
-after `anic tune` with the same budget. Prints the table and writes docs/tuned/table.md."""
+after `anic tune` with the same budget. Writes docs/tuned/table.md and the part of docs/results.md
+between its `tuned:begin` / `tuned:end` markers."""
 
 from __future__ import annotations
 
@@ -41,6 +42,11 @@ def main() -> str:
         lines.append("")
     text = "\n".join(lines)
     (HERE / "table.md").write_text(text)
+    res = HERE.parent / "results.md"
+    page = res.read_text()
+    a, b = "<!-- tuned:begin -->\n", "<!-- tuned:end -->"
+    if a in page and b in page:
+        res.write_text(page[: page.index(a) + len(a)] + text + page[page.index(b):])
     return text
 
 

@@ -246,3 +246,20 @@ def test_the_command_writes_a_tuning_that_anic_run_takes(tmp_path, monkeypatch):
     rc, stdout, err = call_cli(["run", str(out / "tuned.toml"), "--out", str(tmp_path / "run"), "--no-figures"])
     assert rc == 0, err
     assert json.loads(stdout)["rms_pos_err_free_m"] < 0.02
+
+
+# --------------------------------------------------------------------------- the light arm (issue 12's "done when")
+
+
+@pytest.mark.slow
+def test_the_light_arm_diverges_with_the_papers_gains_and_runs_with_the_tuned_ones():
+    """light_arm: the paper's gains diverge within 0.1 s; the gains `anic tune light_arm --minutes 10`
+    found (docs/tuned/light_arm_anic/tuned.toml, base = the preset) run its 50 s within 10 mm / 1.5 N."""
+    import anic
+    from pathlib import Path
+
+    assert anic.run("light_arm", {"simulation.duration": 0.3}).metrics["diverged_at_s"] < 0.1
+    tuned = Path(__file__).resolve().parents[1] / "docs" / "tuned" / "light_arm_anic" / "tuned.toml"
+    m = anic.run(tuned).metrics
+    assert not m["diverged"] and m["contact_entries"] >= 3
+    assert m["rms_pos_err_free_m"] <= 0.01 and m["rms_force_err_contact_N"] <= 1.5
