@@ -248,6 +248,47 @@ def test_the_command_writes_a_tuning_that_anic_run_takes(tmp_path, monkeypatch):
     assert json.loads(stdout)["rms_pos_err_free_m"] < 0.02
 
 
+@pytest.mark.slow
+def test_sigkill_mid_search_then_resume_equals_uninterrupted(detuned, tmp_path):
+    """A real ``kill -9`` of ``python -m anic.cli tune`` once a generation is saved; the rerun goes on
+    from the saved state and ends with the uninterrupted in-process search's candidates."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    _, ov, _ = detuned
+    G = 8
+    out = tmp_path / "k"
+    sets = [f"--set={k}={json.dumps(v)}" for k, v in ov.items()]
+    argv = [sys.executable, "-m", "anic.cli", "tune", "case1", *sets, "--generations", str(G), "--population", "4", "--draws", "2",
+            "--heldout", "2", "--devices", "1", "--no-figures", "--out", str(out)]
+    env = {**os.environ, "ANIC_CACHE_DIR": str(tmp_path / "cache")}
+    p = subprocess.Popen(argv, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    t0 = time.monotonic()
+    while True:
+        assert p.poll() is None, p.stderr.read().decode()
+        assert time.monotonic() - t0 < 180, "no generation saved"
+        try:
+            if pickle.loads((out / "state.pkl").read_bytes())["generation"] >= 1:
+                break
+        except (OSError, EOFError, pickle.UnpicklingError, KeyError):
+            pass
+        time.sleep(0.002)
+    os.kill(p.pid, signal.SIGKILL)
+    p.wait()
+    p.stderr.close()
+    done = pickle.loads((out / "state.pkl").read_bytes())["generation"]
+    assert 1 <= done < G and not (out / "report.md").exists(), "the kill came after the search had finished"
+    r = subprocess.run(argv, env=env, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert f"resuming {out} after generation {done}" in r.stderr
+    ref = tu.tune("case1", ov, out=tmp_path / "u", generations=G, **TINY)
+    assert [h["objective"] for h in tu.read_history(out)] == [h["objective"] for h in tu.read_history(tmp_path / "u")]
+    assert json.loads((out / "tune.json").read_text())["best"]["overrides"] == ref["best"]["overrides"]
+
+
 # --------------------------------------------------------------------------- the light arm (issue 12's "done when")
 
 
