@@ -37,7 +37,7 @@ def _kind(key):
 def _rejects_negative(key) -> bool:
     """Keys whose own check refuses negative values (masses, lengths, gains, counts, ...)."""
     f, d = SCHEMA[key], SCHEMA[key].default
-    if f.check is None or _kind(key) in (bool, str):
+    if f.check is None or _kind(key) in (bool, str) or f.items == "string":
         return False
     neg = [-1.0] * len(d) if isinstance(d, list) else -1
     return f.check(neg) is not None
@@ -173,6 +173,13 @@ SAFE = {
                                                     "environment.K_e=normal(2000, 100, 1500, 2500)", "plant.actual.L[1]*=uniform(-0.1,0.1)"]),
                                    max_size=3),
     "montecarlo.seed": st.integers(0, 2**63 - 1),
+    # gain-tuning keys (anic.studies.tune)
+    "tune.population": st.integers(2, 64),
+    "tune.seed": st.integers(0, 2**63 - 1),
+    "tune.keys": st.lists(st.sampled_from(["controller.K_c1*=[0.1, 10]", "controller.Lambda_free[1]=[1, 50]", "controller.rho_c1=[0, 40]"]),
+                          max_size=3),
+    "tune.weights": st.lists(st.tuples(st.sampled_from(["rms_pos_err_free_m", "rms_force_err_contact_N", "voltage_excess"]),
+                                       st.floats(0.01, 10.0)).map(lambda t: f"{t[0]}={t[1]!r}"), min_size=1, max_size=3),
 }
 
 
