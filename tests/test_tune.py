@@ -209,10 +209,16 @@ def test_nothing_better_keeps_the_scenario(tmp_path):
     assert resolve(out / "tuned.toml")["controller.Lambda_free"] == [10.0, 10.0]
 
 
-def test_a_time_budget_stops_before_the_next_generation_would_overrun(tmp_path):
-    """--minutes: after the first generation, a next one (and the held-out call) would not fit into 1.2 s."""
-    s = tu.tune("case1", {**SCENARIO, "tune.keys": ["controller.Lambda_free*=[0.5, 2]"]}, out=tmp_path / "m", minutes=0.02, **TINY)
-    assert s["generations"] == 1
+def test_a_time_budget_stops_before_the_next_generation_would_overrun(tmp_path, monkeypatch):
+    """--minutes: on a clock that advances 1 s per reading, the base evaluation and the first generation
+    leave 5 s spent of a 6 s budget; a second generation (1 s) and the held-out call (1 s) would not fit."""
+    import types
+
+    clock = iter(range(10**6))
+    monkeypatch.setattr(tu, "time", types.SimpleNamespace(perf_counter=lambda: float(next(clock))))
+    ov = {**SCENARIO, "tune.keys": ["controller.Lambda_free*=[0.5, 2]"]}
+    assert tu.tune("case1", ov, out=tmp_path / "m", minutes=0.1, **TINY)["generations"] == 1
+    assert tu.tune("case1", ov, out=tmp_path / "n", minutes=0.2, **TINY)["generations"] == 3
 
 
 # --------------------------------------------------------------------------- the command
