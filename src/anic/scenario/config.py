@@ -284,15 +284,20 @@ SCHEMA: dict[str, Field] = {
 }
 
 
+def _check_each(texts: list[str], parse, what: str) -> str | None:
+    """The first entry that ``parse`` refuses, as a problem naming it (None if all parse)."""
+    for text in texts:
+        try:
+            parse(text)
+        except ConfigError as e:
+            return f"bad {what} {_one_line(repr(text))}: {e.problem}"
+    return None
+
+
 def _check_tune_keys(specs: list[str]) -> str | None:
     from ..studies.tune import parse_dimension  # lazily: tune imports this module
 
-    for text in specs:
-        try:
-            parse_dimension(text)
-        except ConfigError as e:
-            return f"bad tune key {_one_line(repr(text))}: {e.problem}"
-    return None
+    return _check_each(specs, parse_dimension, "tune key")
 
 
 def _check_tune_weights(terms: list[str]) -> str | None:
@@ -308,12 +313,8 @@ def _check_tune_weights(terms: list[str]) -> str | None:
 def _check_perturb(specs: list[str]) -> str | None:
     from ..studies.perturb import parse_spec  # lazily: perturb imports this module
 
-    for text in specs:
-        try:
-            parse_spec(text)
-        except ConfigError as e:
-            return f"bad perturbation {_one_line(repr(text))}: {e.problem}"
-    return None
+    return _check_each(specs, parse_spec, "perturbation")
+
 
 PRESETS = ("case1", "case2", "case3", "case1_realistic", "case1_payload", "case1_stiff_wall", "case1_soft_wall", "light_arm", "puma3", "puma6")
 

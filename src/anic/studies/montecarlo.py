@@ -496,6 +496,14 @@ class _Progress:
 
 def _check_out(out: Path, definition: dict) -> bool:
     """Create or check the study directory; True if it resumes an existing study."""
+    order = ["runs", "seed", "perturb", "chunk", "batch", "devices", "vary_sensor_seed", "base_config_sha256", "anic_version"]
+    return check_dir(out, definition, "study", "Monte Carlo study", order)
+
+
+def check_dir(out: Path, definition: dict, kind: str, long_name: str, order: list[str] = ()) -> bool:
+    """Check a resumable output directory (a Monte Carlo study, a tuning): True if ``out`` holds
+    ``manifest.json`` with the same definition (resume), False if it is absent or empty (start);
+    :class:`ConfigError` naming the first differing item (in ``order``) otherwise."""
     if out.exists() and not out.is_dir():
         raise ConfigError("--out", f"{str(out)!r} exists and is not a directory")
     man = out / "manifest.json"
@@ -504,18 +512,18 @@ def _check_out(out: Path, definition: dict) -> bool:
             old = json.loads(man.read_text())["definition"]
         except (OSError, ValueError, KeyError, TypeError):
             raise ConfigError("--out", f"{str(man)!r} is unreadable; delete {str(out)!r} or use another --out") from None
-        order = ["runs", "seed", "perturb", "chunk", "batch", "devices", "vary_sensor_seed", "base_config_sha256", "anic_version"]
+        order = list(order)
         keys = sorted(set(old) | set(definition), key=lambda k: (order.index(k) if k in order else len(order), k))
         diff = [k for k in keys if old.get(k) != definition.get(k)]
         if diff:
             k = diff[0]
             what = ("the base scenario differs" if k == "base_config_sha256"
                     else f"{k}: {old.get(k)!r} there, {definition.get(k)!r} now")
-            raise ConfigError("--out", f"{str(out)!r} holds a different study ({what}"
+            raise ConfigError("--out", f"{str(out)!r} holds a different {kind} ({what}"
                                        f"{'; also ' + ', '.join(diff[1:]) if diff[1:] else ''}); use another --out or delete it to start over")
         return True
     if out.exists() and any(out.iterdir()):
-        raise ConfigError("--out", f"{str(out)!r} is not empty and holds no Monte Carlo study (no manifest.json); use another --out")
+        raise ConfigError("--out", f"{str(out)!r} is not empty and holds no {long_name} (no manifest.json); use another --out")
     return False
 
 

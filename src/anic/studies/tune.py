@@ -366,29 +366,17 @@ def _definition(base: dict, dims: list[Dimension], weights: dict, K: int, M: int
 
 def _check_out(out: Path, definition: dict) -> dict | None:
     """Create or check DIR; the saved state if it resumes a tuning with the same definition."""
-    if out.exists() and not out.is_dir():
-        raise ConfigError("--out", f"{str(out)!r} exists and is not a directory")
-    man = out / "manifest.json"
-    if man.exists():
-        try:
-            old = json.loads(man.read_text())["definition"]
-        except (OSError, ValueError, KeyError, TypeError):
-            raise ConfigError("--out", f"{str(man)!r} is unreadable; delete {str(out)!r} or use another --out") from None
-        diff = [k for k in sorted(set(old) | set(definition)) if old.get(k) != definition.get(k)]
-        if diff:
-            k = diff[0]
-            what = "the base scenario differs" if k == "base_config_sha256" else f"{k}: {old.get(k)!r} there, {definition.get(k)!r} now"
-            raise ConfigError("--out", f"{str(out)!r} holds a different tuning ({what}); use another --out or delete it to start over")
-        try:
-            with open(out / "state.pkl", "rb") as f:
-                state = pickle.load(f)
-        except (OSError, pickle.UnpicklingError, EOFError):
-            return None
-        state["opt"] = _load_opt(state["opt"])
-        return state
-    if out.exists() and any(out.iterdir()):
-        raise ConfigError("--out", f"{str(out)!r} is not empty and holds no tuning (no manifest.json); use another --out")
-    return None
+    from .montecarlo import check_dir
+
+    if not check_dir(out, definition, "tuning", "tuning", ["controller", "keys", "draws", "population", "seed", "base_config_sha256"]):
+        return None
+    try:
+        with open(out / "state.pkl", "rb") as f:
+            state = pickle.load(f)
+    except (OSError, pickle.UnpicklingError, EOFError):
+        return None
+    state["opt"] = _load_opt(state["opt"])
+    return state
 
 
 def _save_state(out: Path, state: dict) -> None:
