@@ -43,7 +43,6 @@ def main() -> None:
     a = ap.parse_args()
 
     import jax
-    import jax.numpy as jnp
 
     from anic import engine
     from anic.scenario.config import is_pose, parse_override, resolve
@@ -68,9 +67,6 @@ def main() -> None:
 
     def models(u):
         return [ev._model(tu.candidate_overrides(dims, base, u), i)[0] for i in range(K)]
-
-    def leaves(ms):
-        return jax.tree_util.tree_leaves(ms)
 
     jvp = jax.jit(jax.vmap(lambda m, t: jax.jvp(engine._run_metrics, (m,), (t,))))
 

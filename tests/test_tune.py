@@ -252,6 +252,11 @@ def test_the_command_writes_a_tuning_that_anic_run_takes(tmp_path, monkeypatch):
     rc, stdout, err = call_cli(["run", str(out / "tuned.toml"), "--out", str(tmp_path / "run"), "--no-figures"])
     assert rc == 0, err
     assert json.loads(stdout)["rms_pos_err_free_m"] < 0.02
+    # without --out: out/tune_<scenario>_<controller> in the current directory
+    monkeypatch.chdir(tmp_path)
+    rc, _, err = call_cli([a for a in argv if a not in ("--out", str(out))] + ["--controller", "anic", "--no-figures"])
+    assert rc == 0, err
+    assert (tmp_path / "out" / "tune_case1_anic" / "tuned.toml").is_file()
 
 
 @pytest.mark.slow

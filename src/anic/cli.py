@@ -155,8 +155,8 @@ def cmd_tune(a) -> int:
     overrides = _overrides(a.set)
     resolve(a.scenario, overrides)  # validate before anything is written
     enable_compilation_cache()
-    out = Path(a.out) if a.out else Path("out") / f"tune_{Path(a.scenario).stem}" + (f"_{a.controller}" if a.controller else "")
-    s = tune(a.scenario, overrides, out=out, controller=a.controller, minutes=a.minutes, generations=a.generations,
+    out = Path(a.out) if a.out else Path("out") / (f"tune_{Path(a.scenario).stem}" + (f"_{a.controller}" if a.controller else ""))
+    tune(a.scenario, overrides, out=out, controller=a.controller, minutes=a.minutes, generations=a.generations,
              population=a.population, draws=a.draws, heldout=a.heldout, seed=a.seed, devices=a.devices,
              figures=not a.no_figures, log=_log)
     sys.stdout.write((out / "report.md").read_text())

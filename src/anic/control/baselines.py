@@ -200,7 +200,7 @@ def hgo(cfg: dict[str, Any], *, eps: float | None = None, a1: float = HGO_A1, a2
     return HighGainObserver(robot=_robot(cfg), motor=_motor(cfg), a1=_arr(a1), a2=_arr(a2), eps=_arr(eps))
 
 
-def _pole(cfg: dict[str, Any], pole):
+def free_pole(cfg: dict[str, Any], pole=None):
     """The free-space pole [rad/s] per axis: ``pole``, else ``baselines.pole``, else ``controller.Lambda_free``."""
     if pole is None:
         pole = cfg["baselines.pole"] or cfg["controller.Lambda_free"]
@@ -309,7 +309,7 @@ def impedance_ct(cfg: dict[str, Any], *, pole=None, force_pole: float | None = N
     ``current_bandwidth`` (default ``baselines.current_bandwidth``) the current loop."""
     motor = _motor(cfg)
     ones = jnp.ones(len(cfg["initial.q"]))
-    p = _pole(cfg, pole)
+    p = free_pole(cfg, pole)
     pf = _arr(cfg["baselines.force_pole"] if force_pole is None else force_pole)
     current_bandwidth = cfg["baselines.current_bandwidth"] if current_bandwidth is None else current_bandwidth
     K_e = _arr(cfg["environment.K_e"])
@@ -431,7 +431,7 @@ def hybrid_pi(cfg: dict[str, Any], *, pole=None, force_pole: float | None = None
     K_if = p_f³ Λ_ref/K_e."""
     motor = _motor(cfg)
     ones = jnp.ones(len(cfg["initial.q"]))
-    p = _pole(cfg, pole)
+    p = free_pole(cfg, pole)
     lambda_ref = cfg["baselines.lambda_ref"] if lambda_ref is None else lambda_ref
     current_bandwidth = cfg["baselines.current_bandwidth"] if current_bandwidth is None else current_bandwidth
     w2 = _arr(cfg["environment.K_e"]) / _arr(lambda_ref)

@@ -63,9 +63,14 @@ MAIN_METRICS = ("rms_pos_err_free_m", "rms_force_err_contact_N", "max_abs_force_
 # --------------------------------------------------------------------------- one chunk (also the Dask task)
 
 
+def config_digest(cfg: dict, skip_prefix: str) -> str:
+    """SHA-256 of the scenario without the keys of the study itself (``montecarlo.``, ``tune.``)."""
+    scenario = {k: v for k, v in cfg.items() if not k.startswith(skip_prefix)}
+    return hashlib.sha256(to_toml(scenario, comments=False).encode()).hexdigest()
+
+
 def _definition(base: dict, specs: list[str], seed: int, runs: int, chunk: int, batch: int, vary: bool, devices: int = 1) -> dict:
-    scenario = {k: v for k, v in base.items() if not k.startswith("montecarlo.")}
-    digest = hashlib.sha256(to_toml(scenario, comments=False).encode()).hexdigest()
+    digest = config_digest(base, "montecarlo.")
     return {"anic_version": __version__, "seed": seed, "runs": runs, "chunk": chunk, "batch": batch, "devices": devices,
             "perturb": list(specs), "vary_sensor_seed": vary, "base_config_sha256": digest}
 
@@ -155,10 +160,6 @@ def run_chunk(study: dict, c: int) -> list[dict]:
     up to ``devices`` groups, stacked and sharded along the batch axis so that each device runs
     one group. The sharded program rounds differently from the one-device program in rare
     lanes (last bits), so the number of devices is part of the study definition."""
-    import jax
-
-    from ..engine import simulate_metrics_batch
-
     specs = [parse_spec(s) for s in study["perturb"]]
     W, D = study["batch"], study.get("devices", 1)
     mesh = _mesh(D)
@@ -177,30 +178,39 @@ def run_chunk(study: dict, c: int) -> list[dict]:
                 raise RuntimeError(f"run {i} has a different compiled structure from the other runs; a perturbed key "
                                    "changes a static flag that montecarlo does not force (a bug: please report it)")
         models = [m if m is not None else filler for m in lanes] + [filler] * (W * (D - len(call)) if mesh else 0)
-        batch = _stack(models)
-        if mesh is not None:
-            from jax.sharding import NamedSharding, PartitionSpec
-
-            batch = jax.device_put(batch, NamedSharding(mesh, PartitionSpec("lanes")))
-        out = {name: np.asarray(v) for name, v in simulate_metrics_batch(batch).items()}
+        out = simulate_lanes(models, mesh)
         for pos, (i, m) in enumerate(zip(idx, lanes)):
             if m is not None:
-                results[i] = {name: out[name][pos] for name in out}
-    rows = []
-    for i, (params, m, err) in prepared.items():
-        r = results.get(i)
-        row: dict[str, Any] = {"run": i}
-        if r is None:
-            row.update(status="invalid", error=err, diverged=False, diverged_at_s=math.nan)
-            row.update({k: math.nan for k in ONLINE_KEYS})
-        else:
-            div = bool(r["diverged"])
-            row.update(status="diverged" if div else "ok", error="", diverged=div,
-                       diverged_at_s=float(r["diverged_at_s"]) if div else math.nan)
-            row.update({k: float(r[k]) for k in ONLINE_KEYS})
-        row["params"] = params
-        rows.append(row)
-    return rows
+                results[i] = result_row(out, pos)
+    return [{"run": i, **(results[i] if i in results else invalid_row(err)), "params": params}
+            for i, (params, m, err) in prepared.items()]
+
+
+def simulate_lanes(models: list, mesh=None) -> dict[str, np.ndarray]:
+    """One call of :func:`anic.engine.simulate_metrics_batch` on ``models`` (one lane each, stacked in
+    NumPy), split along the lanes over ``mesh``'s devices if given; the metrics as NumPy arrays."""
+    import jax
+
+    from ..engine import simulate_metrics_batch
+
+    batch = _stack(models)
+    if mesh is not None:
+        from jax.sharding import NamedSharding, PartitionSpec
+
+        batch = jax.device_put(batch, NamedSharding(mesh, PartitionSpec("lanes")))
+    return {name: np.asarray(v) for name, v in simulate_metrics_batch(batch).items()}
+
+
+def result_row(out: dict[str, np.ndarray], pos: int) -> dict[str, Any]:
+    """Status, error, divergence and metrics of lane ``pos`` of a :func:`simulate_lanes` result."""
+    div = bool(out["diverged"][pos])
+    return {"status": "diverged" if div else "ok", "error": "", "diverged": div,
+            "diverged_at_s": float(out["diverged_at_s"][pos]) if div else math.nan, **{k: float(out[k][pos]) for k in ONLINE_KEYS}}
+
+
+def invalid_row(err: str) -> dict[str, Any]:
+    """The row of a run that could not be built (``err`` says why): NaN metrics."""
+    return {"status": "invalid", "error": err, "diverged": False, "diverged_at_s": math.nan, **{k: math.nan for k in ONLINE_KEYS}}
 
 
 # --------------------------------------------------------------------------- success and summary

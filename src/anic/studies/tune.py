@@ -27,7 +27,6 @@ scenario's ``montecarlo.perturb`` plants, a population P and a seed (docs/tuning
 
 from __future__ import annotations
 
-import hashlib
 import json
 import math
 import pickle
@@ -40,9 +39,9 @@ from typing import Any, Callable, Iterable
 import numpy as np
 
 from .. import __version__
-from ..metrics import METRICS, ONLINE_KEYS
+from ..metrics import ONLINE_KEYS
 from ..scenario.config import PRESETS, SCHEMA, ConfigError, resolve, to_toml
-from .perturb import perturbable, sample_run
+from .perturb import parse_spec, perturbable, sample_run
 
 __all__ = ["Dimension", "parse_dimension", "parse_weights", "default_keys", "tune", "DEFAULT_KEYS", "SCALES", "HELDOUT_OFFSET"]
 
@@ -115,8 +114,10 @@ class Dimension:
         if self.factor:
             return 1.0
         v = cfg[self.key]
-        if self.key == "baselines.pole" and not v:  # 0 means controller.Lambda_free
-            v = cfg["controller.Lambda_free"]
+        if self.key == "baselines.pole":  # 0 means controller.Lambda_free: the baselines' own rule
+            from ..control.baselines import free_pole
+
+            v = [float(x) for x in free_pole(cfg)]
         if isinstance(v, list):
             v = v[self.index] if self.index is not None else float(np.mean(v))
         return float(v)
@@ -264,11 +265,8 @@ class _Evaluator:
     """Builds and simulates runs (candidate overrides, draw) in calls of exactly W lanes."""
 
     def __init__(self, base: dict, width: int, devices: int = 1):
-        from .perturb import parse_spec as _ps
-
         self.base, self.W, self.D = base, width, devices
-        self.specs = [_ps(s) for s in base["montecarlo.perturb"]]
-        self.n_runs = 0
+        self.specs = [parse_spec(s) for s in base["montecarlo.perturb"]]
 
     def _model(self, cand: dict, draw: int):
         from .montecarlo import _force_flags, _limit_problem
@@ -291,41 +289,22 @@ class _Evaluator:
 
     def run(self, jobs: list[tuple[dict, int]]) -> list[dict]:
         """One row (status, metrics) per job, in order."""
-        import jax
-
-        from ..engine import simulate_metrics_batch
-        from .montecarlo import _mesh, _stack, _structure
+        from .montecarlo import _mesh, _structure, invalid_row, result_row, simulate_lanes
 
         built = [self._model(c, i) for c, i in jobs]
-        ok = [m for m, _ in built if m is not None]
-        rows: list[dict] = [{} for _ in jobs]
-        if ok:
-            filler, ref = ok[0], _structure(ok[0])
-            mesh = _mesh(self.D)
-            per_call = self.W  # split over the D devices (W % D == 0, checked by tune())
-            idx = [j for j, (m, _) in enumerate(built) if m is not None]
-            for j in idx:
-                if _structure(built[j][0]) != ref:
-                    raise ConfigError(self.base["controller.kind"], "a candidate changes the compiled structure of the loop (a tuned key "
-                                                                   "switches a term on or off); bound it away from 0 or leave it out of tune.keys")
-            for s in range(0, len(idx), per_call):
-                part = idx[s:s + per_call]
-                models = [built[j][0] for j in part] + [filler] * (per_call - len(part))
-                batch = _stack(models)
-                if mesh is not None:
-                    from jax.sharding import NamedSharding, PartitionSpec
-
-                    batch = jax.device_put(batch, NamedSharding(mesh, PartitionSpec("lanes")))
-                out = {k: np.asarray(v) for k, v in simulate_metrics_batch(batch).items()}
+        idx = [j for j, (m, _) in enumerate(built) if m is not None]
+        rows = [invalid_row(err) for _, err in built]
+        if idx:
+            filler = built[idx[0]][0]
+            ref, mesh = _structure(filler), _mesh(self.D)
+            if any(_structure(built[j][0]) != ref for j in idx):
+                raise ConfigError(self.base["controller.kind"], "a candidate changes the compiled structure of the loop (a tuned key "
+                                                               "switches a term on or off); bound it away from 0 or leave it out of tune.keys")
+            for s in range(0, len(idx), self.W):  # calls of exactly W lanes, split over the D devices (W % D == 0)
+                part = idx[s:s + self.W]
+                out = simulate_lanes([built[j][0] for j in part] + [filler] * (self.W - len(part)), mesh)
                 for pos, j in enumerate(part):
-                    div = bool(out["diverged"][pos])
-                    rows[j] = {"status": "diverged" if div else "ok", "error": "", "diverged": div,
-                               "diverged_at_s": float(out["diverged_at_s"][pos]) if div else math.nan,
-                               **{k: float(out[k][pos]) for k in ONLINE_KEYS}}
-                self.n_runs += len(part)
-        for j, (m, err) in enumerate(built):
-            if m is None:
-                rows[j] = {"status": "invalid", "error": err, "diverged": False, "diverged_at_s": math.nan, **{k: math.nan for k in ONLINE_KEYS}}
+                    rows[j] = result_row(out, pos)
         for r in rows:
             r["voltage_excess"] = voltage_excess(r, self.base)
         return rows
@@ -356,8 +335,9 @@ def _rows_stats(rows: list[dict], cfg: dict, weights: dict, pose: bool, q: float
 
 
 def _definition(base: dict, dims: list[Dimension], weights: dict, K: int, M: int, P: int, devices: int) -> dict:
-    scenario = {k: v for k, v in base.items() if not k.startswith("tune.")}
-    digest = hashlib.sha256(to_toml(scenario, comments=False).encode()).hexdigest()
+    from .montecarlo import config_digest
+
+    digest = config_digest(base, "tune.")
     return {"anic_version": __version__, "controller": base["controller.kind"], "keys": [d.text for d in dims],
             "weights": weights, "quantile": base["tune.quantile"], "draws": K, "heldout": M, "population": P,
             "sigma": base["tune.sigma"], "seed": base["tune.seed"], "divergence_penalty": base["tune.divergence_penalty"],
@@ -476,9 +456,8 @@ def tune(source: str | Path | None = "case1", overrides: dict | None = None, *, 
     opt = state["opt"]
     budget = minutes * 60.0 if minutes is not None else math.inf
     gen_times: list[float] = []
-    total = generations if generations is not None else None
-    bar = Progress(total=(total - state["generation"]) if total else None, desc="tune", unit="gen", log=say, enabled=progress,
-                   budget_s=budget if total is None else None)
+    bar = Progress(total=(generations - state["generation"]) if generations else None, desc="tune", unit="gen", log=say,
+                   enabled=progress, budget_s=budget if generations is None else None)
     try:
         while True:
             if generations is not None and state["generation"] >= generations:
@@ -572,20 +551,17 @@ def _write_outputs(out: Path, source, ov: dict, base: dict, dims: list[Dimension
         "criterion": {"success_pos_m": base["montecarlo.success_pos_m"], "success_force_N": base["montecarlo.success_force_N"]},
     }
     # tuned.toml: the scenario (a preset name or a path relative to DIR) plus --set keys plus the tuned keys
-    keys = {**{k: v for k, v in ov.items()}, "controller.kind": base["controller.kind"], **best["overrides"]}
+    keys = {**ov, "controller.kind": base["controller.kind"], **best["overrides"]}
     head = [f"# anic tune ({__version__}): {base['controller.kind']} on {source}, seed {base['tune.seed']}, "
             f"{state['generation']} generations x {definition['population']} candidates x {K} draws.",
             f"# Objective (p{100 * base['tune.quantile']:g} over the training draws): {summary['before']['train']['objective']:.4g} "
             f"(the scenario's gains) -> {summary['after']['train']['objective']:.4g}. Report: report.md.",
             "# Run it: anic run tuned.toml (montecarlo, compare and tune take it too)."]
-            
     if not best["overrides"]:
         head.append("# No candidate beat the scenario's own gains: this file holds them unchanged.")
-    b = _base_line(source, out)
-    text = "\n".join(head) + "\n" + (f'base = "{b}"\n\n' if b else "\n") + to_toml(keys, comments=False)
-    if b is None:
-        text = "\n".join(head) + "\n" + to_toml({**base, **keys}, comments=False)
-    _atomic_write(out / "tuned.toml", text)
+    b = _base_line(source, out)  # None: a scenario given as keys only, written out whole
+    body = f'base = "{b}"\n\n' + to_toml(keys, comments=False) if b else to_toml({**base, **keys}, comments=False)
+    _atomic_write(out / "tuned.toml", "\n".join(head) + "\n" + body)
     # history.parquet: one row per candidate
     hist = state["history"]
     if hist:
@@ -600,7 +576,7 @@ def _write_outputs(out: Path, source, ov: dict, base: dict, dims: list[Dimension
     pq.write_table(table, buf)
     _atomic_write(out / "history.parquet", buf.getvalue())
     _atomic_write(out / "tune.json", json.dumps(_no_nan(summary), indent=2, allow_nan=False, default=_json_default) + "\n")
-    _atomic_write(out / "report.md", report_markdown(summary, dims, base, state))
+    _atomic_write(out / "report.md", report_markdown(summary, dims, base))
     if figures:
         fig = convergence_figure(hist, summary["before"]["train"]["objective"], definition)
         fig.savefig(out / "convergence.png", dpi=100)
@@ -618,7 +594,7 @@ def _no_nan(x):
     return x
 
 
-def report_markdown(s: dict, dims: list[Dimension], base: dict, state: dict) -> str:
+def report_markdown(s: dict, dims: list[Dimension], base: dict) -> str:
     from ..scenario.config import is_pose
 
     d = s["definition"]
