@@ -89,8 +89,10 @@ def bad_values(key):
                          TEXT.filter(lambda s: s not in choices and (choices or s)))
     n = len(d)  # a list of n numbers
     wrong_len = st.lists(FINITE, max_size=5).filter(lambda v: len(v) != n)
-    if n == 0:  # empty by default (robot-dependent lengths): any other length fails on the two-link arm
-        return st.one_of(JUNK, st.booleans(), FINITE, wrong_len, st.lists(TEXT, min_size=1, max_size=2))
+    if n == 0:  # empty by default (robot-dependent lengths): any other length fails on the two-link arm,
+        # but for the wall's normal, one per task axis (2 on the two-link arm) is a valid direction
+        ok_len = {2} if key == "environment.normal" else set()
+        return st.one_of(JUNK, st.booleans(), FINITE, wrong_len.filter(lambda v: len(v) not in ok_len), st.lists(TEXT, min_size=1, max_size=2))
 
     def with_element(elem):
         return st.tuples(st.lists(FINITE, min_size=n, max_size=n), st.integers(0, n - 1), elem).map(
