@@ -249,3 +249,59 @@ def test_wall_force_enters_the_arm_as_minus_jt_fe(plant):
     assert float(F[0]) > 100
     d = P.rhs(inside, 0.0, x, u).dq - P.rhs(outside, 0.0, x, u).dq
     np.testing.assert_allclose(plant.robot.mass(q) @ d, -plant.robot.jacobian(q).T @ F, rtol=1e-10, atol=1e-10)
+
+
+# --------------------------------------------------------------------------- every contact model
+
+#: Each registered contact model with damping and surface friction on, as a scenario sets them:
+#: the wall at x_e = 0 m, which the driven arm crosses repeatedly, sliding along it. (The Kelvin–Voigt
+#: damper's force steps by B_e ṗ at first touch, which the trapezoid of the power over a run does not
+#: resolve at h = 1e-4 s, 3e-4 relative: its damping is checked pointwise, below, where it is exact.)
+CONTACT_MODELS = {
+    "kelvin_voigt": ({"environment.K_e": 2000.0, "environment.mu": 0.3}, {"environment.B_e": 40.0}),
+    "hunt_crossley": ({"environment.K_e": 12649.0, "environment.B_e": 2000.0, "environment.exponent": 1.5, "environment.mu": 0.3}, {}),
+}
+
+
+def test_every_registered_contact_model_is_covered():
+    from anic.scenario.registry import ENVIRONMENTS
+
+    assert set(ENVIRONMENTS) <= set(CONTACT_MODELS), "add the new contact model to CONTACT_MODELS: its energy balance must be tested"
+
+
+@pytest.mark.parametrize("model", list(CONTACT_MODELS))
+def test_every_contact_model_is_passive_and_closes_the_energy_balance(case1_short_cfg, model):
+    """With the model's damping and surface friction on, over repeated contact: ΔE = ∫(supplied −
+    dissipated + conversion) dt, where dissipated includes the environment's own dissipation, and that
+    dissipation is never negative (a passive contact); pointwise, dE/dt along the plant's rhs is the
+    power balance (so the energy and the force of the model are consistent)."""
+    run_keys, point_keys = CONTACT_MODELS[model]
+    cfg = {**case1_short_cfg, "environment.model": model, **run_keys, "environment.x_e": 0.0}
+    p = build(anic_resolve(cfg)).plant
+    r = _run(p, _x0())
+    assert r["pen"].max() > 0.01 and (r["pen"] > 0).mean() > 0.01
+    dE = r["E"][-1] - r["E0"]
+    assert abs(dE - (r["S"] - r["D"] + r["C"])) < BALANCE_RTOL * r["throughput"]
+    rng = np.random.default_rng(3)
+    p = build(anic_resolve({**cfg, **point_keys})).plant
+    env = p.environment
+
+    @jax.jit
+    def check(p, x, u):
+        dEdt = jax.jvp(lambda s: P.stored_energy(p, s), (x,), (P.rhs(p, 0.0, x, u),))[1]
+        sup, dis, conv = P.power_balance(p, 0.0, x, u)
+        X, dX = p.robot.fk(x.q), p.robot.jacobian(x.q) @ x.dq
+        return dEdt, sup - dis + conv, env.dissipation(X, dX), env.force(X, dX)
+
+    for _ in range(30):
+        q = jnp.asarray([rng.uniform(-0.6, 0.6), rng.uniform(0.3, 1.2)])  # x = cos q1 + cos(q1 + q2) > 0: in contact
+        x = P.PlantState(q, jnp.asarray(rng.normal(0, 1.5, 2)), jnp.asarray(rng.normal(0, 2, 2)))
+        a, b, diss, F = check(p, x, jnp.asarray(rng.normal(0, 10, 2)))
+        assert float(a) == pytest.approx(float(b), rel=1e-9, abs=1e-9)
+        assert float(diss) >= -1e-12 and float(F[0]) >= 0.0
+
+
+def anic_resolve(cfg):
+    from anic.scenario.resolve import resolve
+
+    return resolve(None, cfg)

@@ -10,7 +10,9 @@
               [--controller NAME] [--seed S] [--out DIR] [--devices D] [--set KEY=VALUE]... [--no-figures]
     anic presets
 
-Exit status: 0 success, 2 bad input (one line naming the key or the flag), 3 the run diverged (``run``).
+Exit status: 0 success, 2 bad input (one line naming the key or the flag), 3 the run diverged (``run``),
+4 the run did not regulate (``run``: a force error above the desired force, or an implausible voltage;
+metrics.json's ``not_regulating`` and ``regulation_problems``).
 ``compare``, ``montecarlo`` and ``tune`` exit 0 once they complete, also when some entries or runs diverged:
 for them a divergence is a result, counted on stderr and in comparison.md / summary.json.
 """
@@ -117,6 +119,9 @@ def cmd_run(a) -> int:
     if m["diverged"]:
         _log(f"the run DIVERGED at t = {m['diverged_at_s']:.3f} s ({res.variant} variant); data up to then is in {out}/")
         return 3
+    if m["not_regulating"]:
+        _log(f"the run did NOT REGULATE: {'; '.join(m['regulation_problems'])} (metrics.json: not_regulating)")
+        return 4
     return 0
 
 
@@ -134,6 +139,9 @@ def cmd_compare(a) -> int:
     n_div = sum(r.metrics["diverged"] for r in results.values())
     if n_div:
         _log(f"{n_div} of {len(results)} entries diverged (see the diverged column)")
+    bad = [n for n, r in results.items() if r.metrics["not_regulating"] and not r.metrics["diverged"]]
+    if bad:
+        _log(f"{len(bad)} of {len(results)} entries do NOT REGULATE ({', '.join(bad)}; their metrics.json say why)")
     return 0
 
 

@@ -67,6 +67,7 @@ class Model(Pytree):
     i0: Vec  # [A]
     dt: Scalar  # [s]
     max_state: Scalar
+    voltage_plausible: Scalar = 0.0  # [V]: without a voltage limit, a larger |u| does not regulate (metrics, realtime; 0: unchecked)
     n_steps: int = static(default=50000)
     substeps: int = static(default=1)
     weights_every: int = static(default=50)

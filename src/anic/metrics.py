@@ -45,6 +45,12 @@ METRICS: dict[str, tuple[str, str]] = {
     "saturated_fraction": ("-", "fraction of samples, t >= 1 s, with some |u_i| at the voltage limit (0 without a limit)"),
     "max_abs_nn1_N": ("N", "max |Ŵ1^T φ1| (how much controller network 1 contributes; null for a controller without it)"),
     "max_abs_nn2_V": ("V", "max |Ŵ2^T φ2| (how much controller network 2 contributes; null for a controller without it)"),
+    "mean_abs_F_d_contact_N": ("N", "mean |F_d| along the wall normal over the contact window (what the force error is compared with)"),
+    "not_regulating": (
+        "-",
+        "true if the run diverged, its force error RMS in contact exceeds the desired force (mean |F_d|), or, without an actuator limit, |u| exceeded simulation.voltage_plausible after 1 s (regulation_problems says which)",
+    ),
+    "regulation_problems": ("-", "why the run does not regulate: a list of one-line reasons (empty when it does)"),
     "diverged": ("-", "true if the run left the finite/bounded region"),
     "diverged_at_s": ("s", "time of divergence, or null"),
 }
@@ -64,6 +70,12 @@ def _max_abs(x, mask):
     return float(x.max()) if x.size else None
 
 
+def _mean_abs(x, mask):
+    x = np.abs(x[mask])
+    x = x[np.isfinite(x)]
+    return float(x.mean()) if x.size else None
+
+
 def contact_windows(t, contact_x, settle=CONTACT_SETTLE_S):
     """Mask of contact samples at least ``settle`` s after the latest entry, and the entry times."""
     c = contact_x > 0.5
@@ -80,10 +92,35 @@ def position_axes(d: int) -> int:
     return 3 if d == 6 else d
 
 
-def compute(sig: dict, diverged: bool = False, diverged_at_s: float | None = None, voltage_limit: float = 0.0) -> dict:
+def regulation_problems(m: dict, voltage_plausible: float = 0.0, voltage_limit: float = 0.0) -> list[str]:
+    """Why a run with metrics ``m`` does not regulate (an empty list when it does): it diverged; its
+    force error RMS in contact exceeds the desired force itself (mean |F_d|); or, without an actuator
+    limit (``voltage_limit`` 0), some |u| after 1 s exceeded ``voltage_plausible`` [V] (0: unchecked)."""
+
+    def num(k):
+        v = m.get(k)
+        return None if v is None or v != v else float(v)
+
+    out = []
+    if m.get("diverged"):
+        at = num("diverged_at_s")
+        out.append("it diverged" + (f" at t = {at:.3f} s" if at is not None else ""))
+    f, fd = num("rms_force_err_contact_N"), num("mean_abs_F_d_contact_N")
+    if f is not None and fd is not None and f > fd:
+        out.append(f"its force error RMS in contact, {f:.3g} N, exceeds the desired force, {fd:.3g} N")
+    u = num("max_abs_voltage_V")
+    if voltage_plausible > 0 and not voltage_limit > 0 and u is not None and u > voltage_plausible:
+        out.append(f"it commanded {u:.3g} V, beyond simulation.voltage_plausible = {voltage_plausible:g} V")
+    return out
+
+
+def compute(
+    sig: dict, diverged: bool = False, diverged_at_s: float | None = None, voltage_limit: float = 0.0, voltage_plausible: float = 0.0
+) -> dict:
     """Metrics of one run from its recorded signals (numpy arrays, see engine.SIGNALS).
 
-    ``voltage_limit`` [V] (``actuator.voltage_limit``; 0 = none) defines ``saturated_fraction``."""
+    ``voltage_limit`` [V] (``actuator.voltage_limit``; 0 = none) defines ``saturated_fraction``;
+    ``voltage_plausible`` [V] (``simulation.voltage_plausible``) the voltage rule of ``not_regulating``."""
     t = np.asarray(sig["t"])
     dt = float(t[1] - t[0]) if len(t) > 1 else 0.0
     valid = np.isfinite(np.asarray(sig["q"])).all(axis=1)
@@ -116,9 +153,13 @@ def compute(sig: dict, diverged: bool = False, diverged_at_s: float | None = Non
         else 0.0,
         "max_abs_nn1_N": _max_abs(sig["nn1"], valid) if "nn1" in sig else None,
         "max_abs_nn2_V": _max_abs(sig["nn2"], valid) if "nn2" in sig else None,
+        "mean_abs_F_d_contact_N": _mean_abs(sig["F_d"][:, 0], in_c),
         "diverged": bool(diverged),
         "diverged_at_s": None if not diverged or diverged_at_s is None or not np.isfinite(diverged_at_s) else float(diverged_at_s),
     }
+    problems = regulation_problems(out, voltage_plausible, voltage_limit)
+    out["not_regulating"] = bool(problems)
+    out["regulation_problems"] = problems
     return out
 
 
@@ -145,6 +186,7 @@ ONLINE_KEYS = (
     "saturated_fraction",
     "max_abs_nn1_N",
     "max_abs_nn2_V",
+    "mean_abs_F_d_contact_N",
 )
 
 
@@ -173,6 +215,7 @@ def online_init(n: int) -> dict:
         "sat_n",
         "nn1",
         "nn2",
+        "c_fd",
     ]
     acc = {k: z for k in names}
     acc.update(prev_contact=z, t_entry=jnp.asarray(jnp.inf), u_prev=jnp.zeros(n), first=jnp.ones(()))
@@ -202,6 +245,7 @@ def online_update(acc: dict, rec: dict, t, valid, voltage_limit=0.0) -> dict:
         free_y2=acc["free_y2"] + free * E[1] ** 2,
         c_n=acc["c_n"] + win,
         c_f2=acc["c_f2"] + win * F_err**2,
+        c_fd=acc["c_fd"] + win * jnp.abs(rec["F_d"][0]),
         c_fmax=mx(acc["c_fmax"], jnp.abs(F_err), win),
         c_y2=acc["c_y2"] + win * jnp.sum(E[1:P] ** 2),
         peak_F=mx(acc["peak_F"], rec["F_e"][0], v),
@@ -248,4 +292,5 @@ def online_finalize(acc: dict, dt, pose: bool = False) -> dict:
         "saturated_fraction": jnp.where(acc["late_n"] > 0, acc["sat_n"] / jnp.maximum(acc["late_n"], 1), 0.0),
         "max_abs_nn1_N": acc["nn1"],
         "max_abs_nn2_V": acc["nn2"],
+        "mean_abs_F_d_contact_N": jnp.where(acc["c_n"] > 0, acc["c_fd"] / jnp.maximum(acc["c_n"], 1), jnp.nan),
     }

@@ -17,9 +17,12 @@ t = k dt from :meth:`reset`. ``benchmarks/bench_realtime.py`` measures the laten
 ``step`` (docs/performance.md).
 
 Safety: the returned voltage is always finite and within ``actuator.voltage_limit`` (when one is
-set). Divergence is detected as in the simulation loop (a non-finite state or voltage, or an
-observer state or voltage beyond ``simulation.max_state``): from that sample on the states are
-held, :attr:`healthy` is False and ``step`` returns 0 V until :meth:`reset`. :attr:`info` holds
+set). The health rule is the run's (:func:`anic.metrics.regulation_problems`): divergence as in the
+simulation loop (a non-finite state or voltage, or an observer state or voltage beyond
+``simulation.max_state``), a commanded voltage beyond ``simulation.voltage_plausible`` when no
+actuator limit is set, and a force error whose RMS over the latest 0.5 s in contact (after the first
+0.5 s of a contact) exceeds the desired force. From the first such sample on the states are held,
+:attr:`healthy` is False (:attr:`problem` says why) and ``step`` returns 0 V until :meth:`reset`. :attr:`info` holds
 what the sample used: the reference X_r [m], Ẋ_r [m/s], F_d [N], the force reference F_ref [N],
 the contact mode per task axis (1 = contact) and the controller networks' outputs.
 """
@@ -38,8 +41,16 @@ from ._setup import configure
 from .control.blocks import CORE_OUTPUTS, ObserverInputs
 from .engine import Model, init_state, update
 from .errors import ArgumentError
+from .metrics import CONTACT_SETTLE_S
 from .scenario.build import build
 from .scenario.resolve import resolve
+
+#: what :attr:`RealtimeController.problem` says, by the rule that was broken
+_PROBLEMS = {
+    1: "diverged at sample {k}: a state or the voltage left the finite/bounded region",
+    2: "at sample {k} it commanded a voltage beyond simulation.voltage_plausible = {V:g} V (no actuator limit is set)",
+    3: "at sample {k} the force error's RMS over the latest 0.5 s in contact exceeded the desired force",
+}
 
 
 class RealtimeController:
@@ -65,7 +76,9 @@ class RealtimeController:
 
         info_keys = ("X_r", "dX_r", "F_d", *CORE_OUTPUTS, *type(m.controller).SIGNALS)
 
-        def _step(x, failed, k, q, F_e):
+        a_mon = m.dt / CONTACT_SETTLE_S
+
+        def _step(x, mon, failed, k, q, F_e):
             os_, cs = unravel(x)
             cs2, u, out = update(m, k, os_, cs, q, F_e)
             os2, _ = m.observer.step(os_, ObserverInputs(q=q, u=u, F_e=F_e, dt=m.dt))
@@ -74,15 +87,26 @@ class RealtimeController:
             small = jnp.concatenate([est.q, est.dq, est.i, u])
             # as the loop's engine._healthy: every state finite, observer states and u within the bound
             # (a NaN or infinite u fails the bound too)
-            ok = jnp.all(jnp.isfinite(x2)) & jnp.all(jnp.abs(small) <= m.max_state)
-            bad = failed | ~ok
+            bounded = jnp.all(jnp.isfinite(x2)) & jnp.all(jnp.abs(small) <= m.max_state)
+            # the run's regulation rule, in running form: the time in contact, running means over ~0.5 s of
+            # the squared force error and of |F_d| (metrics.regulation_problems)
+            c = out["contact"][0] > 0.5
+            t_in, e2, fd = mon[0], mon[1], mon[2]
+            e = out["F_d"][0] - F_e[0]
+            t_in = jnp.where(c, t_in + m.dt, 0.0)
+            e2 = jnp.where(c, e2 + a_mon * (e * e - e2), 0.0)
+            fd = jnp.where(c, fd + a_mon * (jnp.abs(out["F_d"][0]) - fd), 0.0)
+            force_bad = (t_in >= 2.0 * CONTACT_SETTLE_S) & (e2 > fd * fd)
+            volt_bad = (m.voltage_plausible > 0) & (not m.actuator.limit_voltage) & jnp.any(jnp.abs(u) > m.voltage_plausible)
+            why = jnp.where(~bounded, 1, jnp.where(volt_bad, 2, jnp.where(force_bad, 3, 0)))
+            bad = failed | (why > 0)
             info = {k_: out[k_] for k_ in info_keys}
-            return jnp.where(bad, x, x2), jnp.where(bad, 0.0, u), bad, info
+            return jnp.where(bad, x, x2), jnp.stack([t_in, e2, fd]), jnp.where(bad, 0.0, u), bad, why, info
 
         # the model is a constant of the compiled function: a call passes 4 small arrays; the jitted
         # function (not its ``Compiled`` object) takes JAX's C++ dispatch path
         self._step = jax.jit(_step)
-        jax.block_until_ready(self._step(x0, np.bool_(False), np.int64(0), np.zeros(self.n), np.zeros(self.n)))  # compile now
+        jax.block_until_ready(self._step(x0, np.zeros(3), np.bool_(False), np.int64(0), np.zeros(self.n), np.zeros(self.n)))  # compile now
         self._unravel = unravel
         self._init = jax.jit(lambda q0: ravel_pytree(init_state(m.replace(q0=q0))[1:3])[0])
         self.reset()
@@ -92,7 +116,9 @@ class RealtimeController:
         weights 0, controller in free-space mode."""
         q0 = self.model.q0 if q0 is None else self._vector("q0", q0)
         self._x = self._init(jnp.asarray(q0, jnp.float64))
+        self._mon = np.zeros(3)
         self._failed = np.bool_(False)
+        self.problem: str | None = None  # why it is not healthy (None while it is)
         self._info = None
         self.k = 0
         self.failed_at: int | None = None  # sample index of the divergence, if any
@@ -111,18 +137,19 @@ class RealtimeController:
         F = self._vector("F_e", F_e)
         if self._frame is not None:  # task axes -> the wall's frame, in which the controller works
             F = self._frame @ F
-        x, u, bad, info = self._step(self._x, self._failed, np.int64(self.k), self._vector("q", q), F)
-        self._x, self._info = x, info
+        x, mon, u, bad, why, info = self._step(self._x, self._mon, self._failed, np.int64(self.k), self._vector("q", q), F)
+        self._x, self._mon, self._info = x, mon, info
         if bad and not self._failed:
             self.failed_at = self.k
+            self.problem = _PROBLEMS[int(why)].format(dt=self.dt, k=self.k, V=float(self.model.voltage_plausible))
         self._failed = bad
         self.k += 1
         return np.asarray(u)
 
     @property
     def healthy(self) -> bool:
-        """False from the first sample whose states or voltage left the finite/bounded region (then
-        ``step`` returns 0 V until :meth:`reset`); see :attr:`failed_at`."""
+        """False from the first sample that broke the health rule (module docstring; then ``step``
+        returns 0 V until :meth:`reset`); see :attr:`failed_at` and :attr:`problem`."""
         return not bool(self._failed)
 
     @property

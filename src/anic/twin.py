@@ -45,6 +45,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -58,6 +59,73 @@ from .scenario.resolve import resolve
 from .world.robots.planar2 import Planar2
 
 TIP_RADIUS_M = 0.01
+
+#: MuJoCo's own defaults for a contact: solref (time constant [s], damping ratio), solimp
+#: (d0, d_width, width [m], midpoint, power), friction (sliding, torsional, rolling)
+MUJOCO_SOLREF = (0.02, 1.0)
+MUJOCO_SOLIMP = (0.9, 0.95, 0.001, 0.5, 2.0)
+MUJOCO_FRICTION = (1.0, 0.005, 0.0001)
+
+
+@dataclass(frozen=True)
+class TwinContact:
+    """How the twin's wall contact is made in MuJoCo (both geoms get the same parameters).
+
+    - *calibrated* (``solref`` None, the default): a constant impedance ``impedance`` = d
+      (``solimp = d d 0.001 0.5 2``) and a direct ``solref = (-k, -b)`` chosen so that the contact's
+      static stiffness and damping are the scenario's ``environment.K_e`` [N/m] and ``environment.B_e``
+      [N s/m] (a Kelvin–Voigt wall; module docstring);
+    - *raw* (``solref`` given): ``solref`` and ``solimp`` passed to MuJoCo as they are, in its own
+      parameterisation (positive: time constant [s] and damping ratio; negative: -stiffness,
+      -damping), nothing calibrated: the walls MuJoCo users build (:meth:`mujoco_default`, :meth:`soft`);
+    - ``condim`` 1 (frictionless) or 3 (sliding friction ``friction[0]``); ``friction`` is MuJoCo's
+      (sliding, torsional, rolling) triple.
+    """
+
+    impedance: float = 0.001
+    solref: tuple[float, float] | None = None
+    solimp: tuple[float, ...] = MUJOCO_SOLIMP
+    friction: tuple[float, float, float] = MUJOCO_FRICTION
+    condim: int = 1
+
+    def __post_init__(self):
+        if not 0.0 < self.impedance < 1.0:
+            raise ArgumentError("impedance", f"MuJoCo's contact impedance must be in (0, 1), got {self.impedance!r}")
+        if self.condim not in (1, 3):
+            raise ArgumentError("condim", f"the twin's wall takes condim 1 (frictionless) or 3 (sliding friction), got {self.condim!r}")
+        if self.solref is not None and len(self.solref) != 2:
+            raise ArgumentError("solref", f"MuJoCo's solref is two numbers, got {self.solref!r}")
+        if len(self.solimp) != 5:
+            raise ArgumentError("solimp", f"MuJoCo's solimp is five numbers (d0, d_width, width, midpoint, power), got {self.solimp!r}")
+
+    @classmethod
+    def mujoco_default(cls, friction: bool = False) -> TwinContact:
+        """MuJoCo's fully default contact: solref (0.02, 1), default solimp; frictionless or with its
+        default friction (condim 3)."""
+        return cls(solref=MUJOCO_SOLREF, condim=3 if friction else 1)
+
+    @classmethod
+    def soft(cls, timeconst: float = 0.18, friction: bool = False) -> TwinContact:
+        """A wall made soft the way MuJoCo users make one: a longer solref time constant (0.18 s),
+        damping ratio 1, default solimp."""
+        return cls(solref=(timeconst, 1.0), condim=3 if friction else 1)
+
+    @property
+    def calibrated(self) -> bool:
+        return self.solref is None
+
+    def attributes(self) -> str:
+        """The geom attributes of the contact (solref only when raw: the calibrated one is set after compiling)."""
+        if self.calibrated:
+            d = _f(self.impedance)
+            solimp = f"{d} {d} 0.001 0.5 2"
+        else:
+            solimp = " ".join(_f(x) for x in self.solimp)
+        out = f'condim="{self.condim}" solimp="{solimp}" friction="{" ".join(_f(x) for x in self.friction)}"'
+        if not self.calibrated:
+            assert self.solref is not None
+            out += f' solref="{_f(self.solref[0])} {_f(self.solref[1])}"'
+        return out
 
 
 def _mujoco():
@@ -86,10 +154,12 @@ def mjcf(
     eps: float = 1e-12,
     wall: bool = True,
     tip_radius: float = TIP_RADIUS_M,
-    impedance: float = 0.001,
+    contact: TwinContact | None = None,
 ) -> str:
     """The MJCF text of the arm of ``plant`` (a :class:`anic.world.plant.PlantParams`), with the wall
-    plane and the tip sphere if ``wall`` (contact disabled otherwise)."""
+    plane and the tip sphere if ``wall`` (contact disabled otherwise), in contact as ``contact`` says
+    (default: the calibrated spring of :class:`TwinContact`)."""
+    contact = contact or TwinContact()
     r, mo = plant.robot, plant.motor
     Fv = np.asarray(plant.viscous, float)
     if motor == "user":
@@ -108,18 +178,12 @@ def mjcf(
     else:
         raise ValueError(f"motor must be 'user' or 'dcmotor', got {motor!r}")
     inertia = f"{_f(eps)} {_f(eps)} {_f(eps)}"
-    d = _f(impedance)
+    c_attr = contact.attributes()
     if wall:
         flag = ""
         x_plane = float(plant.environment.x_e) + tip_radius
-        plane = (
-            f'    <geom name="wall" type="plane" size="0 0 1" pos="{_f(x_plane)} 0 0" zaxis="-1 0 0" condim="1" '
-            f'solimp="{d} {d} 0.001 0.5 2"/>\n'
-        )
-        tip = (
-            f'        <geom name="tip" type="sphere" size="{_f(tip_radius)}" pos="{_f(r.l2)} 0 0" mass="0" condim="1" '
-            f'solimp="{d} {d} 0.001 0.5 2"/>\n'
-        )
+        plane = f'    <geom name="wall" type="plane" size="0 0 1" pos="{_f(x_plane)} 0 0" zaxis="-1 0 0" {c_attr}/>\n'
+        tip = f'        <geom name="tip" type="sphere" size="{_f(tip_radius)}" pos="{_f(r.l2)} 0 0" mass="0" {c_attr}/>\n'
     else:
         flag, plane, tip = '\n    <flag contact="disable"/>\n  ', "", ""
     return f"""<mujoco model="anic-planar2">
@@ -149,18 +213,20 @@ def build(
     eps: float = 1e-12,
     wall: bool = True,
     tip_radius: float = TIP_RADIUS_M,
-    impedance: float = 0.001,
+    contact: TwinContact | None = None,
 ):
-    """Compile :func:`mjcf` (``actearly`` off) and, with the wall, set the contact's ``solref`` so
-    that its static stiffness and damping are the plant's K_e [N/m] and B_e [N s/m]."""
+    """Compile :func:`mjcf` (``actearly`` off) and, with a calibrated wall (:class:`TwinContact`), set
+    the contact's ``solref`` so that its static stiffness and damping are the plant's K_e [N/m] and
+    B_e [N s/m]."""
+    contact = contact or TwinContact()
     mujoco = _mujoco()
     mujoco.set_mjcb_act_dyn(None)  # compiling runs the model once: another arm's callbacks would fail on it
     mujoco.set_mjcb_passive(None)
-    m = mujoco.MjModel.from_xml_string(mjcf(plant, motor, timestep, eps, wall, tip_radius, impedance))
+    m = mujoco.MjModel.from_xml_string(mjcf(plant, motor, timestep, eps, wall, tip_radius, contact))
     m.actuator_actearly[:] = 0
-    if wall:
+    if wall and contact.calibrated:
         A = float(m.body_invweight0[m.body("link2").id, 0])
-        scale = (1.0 - impedance) * A
+        scale = (1.0 - contact.impedance) * A
         for name in ("wall", "tip"):
             m.geom_solref[m.geom(name).id] = (-float(plant.environment.K_e) * scale, -float(plant.environment.B_e) * scale)
     return m
@@ -200,7 +266,8 @@ class MujocoArm:
     """The scenario's actual arm, motors, friction, disturbances and wall, simulated by MuJoCo.
 
     ``source`` is a preset, a TOML path or a resolved scenario (dict); ``overrides`` dotted keys.
-    ``impedance`` is MuJoCo's contact impedance d (see the module docstring). The state starts at
+    ``contact`` (:class:`TwinContact`) says how the wall's contact is made in MuJoCo: by default the
+    calibrated spring with impedance ``impedance`` = d (module docstring). The state starts at
     ``initial.q``, ``initial.dq``, ``initial.current``; one :meth:`step` is ``simulation.dt``
     (``simulation.substeps`` RK4 steps of MuJoCo). The drive's limits, the sensors' models and the
     control delay of the scenario are not modelled (the controller's side applies the voltage
@@ -213,10 +280,11 @@ class MujocoArm:
         overrides: dict[str, Any] | None = None,
         *,
         impedance: float = 0.001,
+        contact: TwinContact | None = None,
         tip_radius: float = TIP_RADIUS_M,
     ):
-        if not 0.0 < impedance < 1.0:
-            raise ArgumentError("impedance", f"MuJoCo's contact impedance must be in (0, 1), got {impedance!r}")
+        contact = contact or TwinContact(impedance=impedance)
+        self.contact = contact
         mujoco = _mujoco()
         self._mj = mujoco
         self.config = source if isinstance(source, dict) else resolve(source, overrides)
@@ -231,7 +299,7 @@ class MujocoArm:
         self.dt = float(cfg["simulation.dt"])
         self.n_steps = int(round(cfg["simulation.duration"] / self.dt))
         self.substeps = int(cfg["simulation.substeps"])
-        self.model = build(self.plant, "user", self.dt / self.substeps, tip_radius=tip_radius, impedance=impedance)
+        self.model = build(self.plant, "user", self.dt / self.substeps, tip_radius=tip_radius, contact=contact)
         self.data = mujoco.MjData(self.model)
         self._act = current_callback(self.plant)
         self._passive = passive_callback(self.plant)
@@ -312,15 +380,18 @@ def closed_loop(
     overrides: dict[str, Any] | None = None,
     *,
     impedance: float = 0.001,
+    contact: TwinContact | None = None,
     controller=None,
     log: Callable[[str], None] | None = None,
 ) -> dict[str, Any]:
     """Run ``RealtimeController`` against :class:`MujocoArm` at the scenario's sample period for its
-    duration. Returns ``{"signals", "metrics", "loop_us"}``: the recorded signals (the names of
+    duration, or until the controller's health rule stops it (``metrics["stopped"]`` says why).
+    Returns ``{"signals", "metrics", "loop_us"}``: the recorded signals (the names of
     :data:`anic.SIGNALS` the loop has), the metrics of :func:`anic.compute_metrics` on them, and the
     p50 / p99 time of one loop iteration [µs]. ``controller`` is a :class:`anic.RealtimeController`
-    (default: one for the same scenario)."""
-    arm = MujocoArm(source, overrides, impedance=impedance)
+    (default: one for the same scenario); ``contact`` the wall's contact in MuJoCo (default: the
+    calibrated spring at impedance ``impedance``, :class:`TwinContact`)."""
+    arm = MujocoArm(source, overrides, impedance=impedance, contact=contact)
     cfg = arm.config
     ctrl = controller or RealtimeController(cfg)
     ctrl.reset()
@@ -354,9 +425,15 @@ def closed_loop(
     finally:
         arm.close()
     rec["t"] = np.arange(n) * arm.dt
+    diverged = ctrl.problem is not None and ctrl.problem.startswith("diverged")
     metrics = compute(
-        rec, not ctrl.healthy, None if ctrl.failed_at is None else ctrl.failed_at * arm.dt, voltage_limit=cfg["actuator.voltage_limit"]
+        rec,
+        diverged,
+        None if ctrl.failed_at is None else ctrl.failed_at * arm.dt,
+        voltage_limit=cfg["actuator.voltage_limit"],
+        voltage_plausible=cfg["simulation.voltage_plausible"],
     )
+    metrics["stopped"] = ctrl.problem  # the controller's health rule stopped the loop (RealtimeController.problem), or None
     return {
         "signals": rec,
         "metrics": metrics,

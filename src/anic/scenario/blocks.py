@@ -24,10 +24,10 @@ import jax.numpy as jnp
 from ..control.baselines import HighGainObserver, HybridPI, ImpedanceCT
 from ..control.controller import ANIC
 from ..control.observer import NAO
-from ..world.contact import Environment, KelvinVoigt
+from ..world.contact import Environment, HuntCrossley, KelvinVoigt
 from .parts import Nominal, arr, layer, rbf
 from .registry import CONTROLLERS, ENVIRONMENTS, OBSERVERS, ControllerEntry, EnvironmentEntry, Keys, ObserverEntry
-from .schema import FIXES
+from .schema import FIXES, Field, _pos
 
 __all__ = ["controller", "environment", "free_pole", "observer"]
 
@@ -151,7 +151,7 @@ def _impedance_ct(nom: Nominal, keys: Keys) -> ImpedanceCT:
         nom.wall,
         pole=free_pole(keys),
         force_pole=arr(keys["baselines.force_pole"]),
-        K_e=arr(keys["environment.K_e"]),
+        K_e=nom.wall.K_e,
         current_bandwidth=keys["baselines.current_bandwidth"],
         tau_force=arr(keys["controller.tau_force"]),
     )
@@ -165,13 +165,13 @@ def _hybrid_pi(nom: Nominal, keys: Keys) -> HybridPI:
         pole=free_pole(keys),
         force_pole=arr(keys["baselines.force_pole"]),
         lambda_ref=arr(keys["baselines.lambda_ref"]),
-        K_e=arr(keys["environment.K_e"]),
+        K_e=nom.wall.K_e,
         current_bandwidth=keys["baselines.current_bandwidth"],
         tau_force=arr(keys["controller.tau_force"]),
     )
 
 
-_BASELINE_READS = ("baselines.", "controller.Lambda_free", "controller.tau_force", "initial.q", "environment.K_e")
+_BASELINE_READS = ("baselines.", "controller.Lambda_free", "controller.tau_force", "initial.q")
 
 OBSERVERS.register(
     ObserverEntry(
@@ -219,8 +219,19 @@ CONTROLLERS.register(
 # --------------------------------------------------------------------------- environments (anic.world.contact)
 
 
+_SURFACE = ("environment.x_e", "environment.K_e", "environment.B_e", "environment.mu", "environment.v_smooth")
+
+
+def _surface(keys: Keys) -> dict:
+    return {k.rpartition(".")[2]: arr(keys[k]) for k in _SURFACE}
+
+
 def _kelvin_voigt(keys: Keys) -> KelvinVoigt:
-    return KelvinVoigt(arr(keys["environment.x_e"]), arr(keys["environment.K_e"]), arr(keys["environment.B_e"]))
+    return KelvinVoigt(**_surface(keys))
+
+
+def _hunt_crossley(keys: Keys) -> HuntCrossley:
+    return HuntCrossley(**_surface(keys), exponent=arr(keys["environment.exponent"]))
 
 
 ENVIRONMENTS.register(
@@ -228,7 +239,23 @@ ENVIRONMENTS.register(
         name="kelvin_voigt",
         doc="a spring with a damper along the normal: F = max(K_e p + B_e p_dot, 0)",
         make=_kelvin_voigt,
-        reads=("environment.x_e", "environment.K_e", "environment.B_e"),
+        reads=_SURFACE,
+    )
+)
+ENVIRONMENTS.register(
+    EnvironmentEntry(
+        name="hunt_crossley",
+        doc="a Hunt-Crossley wall: F = max(K_e p^n + B_e p^n p_dot, 0), K_e in N/m^n",
+        make=_hunt_crossley,
+        reads=(*_SURFACE, "environment.exponent"),
+        fields={
+            "environment.exponent": Field(
+                1.5,
+                "-",
+                "hunt_crossley: the exponent n of F = K_e p^n + B_e p^n p_dot (1.5: Hertz); K_e in N/m^n, B_e in N s/m^(n+1)",
+                _pos,
+            )
+        },
     )
 )
 

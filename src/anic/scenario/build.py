@@ -64,6 +64,7 @@ def build(
         i0=arr(cfg["initial.current"]),
         dt=arr(dt),
         max_state=arr(cfg["simulation.max_state"]),
+        voltage_plausible=arr(cfg["simulation.voltage_plausible"]),
         n_steps=int(round(cfg["simulation.duration"] / dt)),
         substeps=int(cfg["simulation.substeps"]),
         weights_every=int(cfg["simulation.weights_every"]),

@@ -238,11 +238,12 @@ class Nominal:
 
 
 def nominal(cfg: Cfg) -> Nominal:
-    """The :class:`Nominal` view of a resolved scenario (``plant.nominal.*``, the wall as told)."""
+    """The :class:`Nominal` view of a resolved scenario (``plant.nominal.*``, the wall as told:
+    ``controller.x_e_nominal``, ``controller.K_e_nominal``)."""
     return Nominal(
         robot=robot(cfg, "plant.nominal"),
         motor=motor(cfg, "plant.nominal"),
-        wall=WallModel(arr(cfg["environment.x_e"]), arr(cfg["controller.K_e_nominal"])),
+        wall=WallModel(arr(cfg["controller.x_e_nominal"]), arr(cfg["controller.K_e_nominal"])),
         n=len(cfg["initial.q"]),
         dt=float(cfg["simulation.dt"]),
     )

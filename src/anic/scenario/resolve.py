@@ -21,13 +21,27 @@ import tomli_w
 from .._setup import configure
 from ..errors import ConfigError, one_line
 from .arm import TWO_LINK, is_pose, robot_chain, task_dim
+from .blocks import environment
 from .parts import read_csv
 from .registry import CONTROLLERS, OBSERVERS
 from .schema import FIXES, PATH_KEYS, PRESETS, SCHEMA, TABLE1_OBSERVER, TWO_LINK_KEYS, coerce, unknown
 from .specs import parse_dimension, parse_spec, parse_weights
 from .validate import check_scenario
 
-__all__ = ["apply_overrides", "load_scenario", "parse_override", "resolve", "to_toml", "variant_overrides"]
+__all__ = ["NOMINAL_WALL", "apply_overrides", "load_scenario", "parse_override", "resolve", "to_toml", "variant_overrides"]
+
+#: What the controllers are told of the wall, when the scenario does not set it: the wall as written
+#: (a Monte Carlo draw of the actual keys does not move it), its stiffness the contact model's tangent
+#: stiffness where it holds F_d (K_e itself for a Kelvin–Voigt wall).
+NOMINAL_WALL = ("controller.x_e_nominal", "controller.K_e_nominal")
+
+
+def _nominal_wall(cfg: dict[str, Any], written: set[str]) -> None:
+    if "controller.x_e_nominal" not in written:
+        cfg["controller.x_e_nominal"] = cfg["environment.x_e"]
+    if "controller.K_e_nominal" not in written:
+        F = max(cfg["force.F_d"], 1.0)
+        cfg["controller.K_e_nominal"] = float(environment(cfg).stiffness_at(F))
 
 
 def variant_overrides(variant: str) -> dict[str, Any]:
@@ -149,6 +163,8 @@ def resolve(source: str | Path | None = "case1", overrides: dict[str, Any] | Non
     if variant is not None:
         cfg = apply_overrides(cfg, variant_overrides(variant))
     cfg = apply_overrides(cfg, overrides or {})
+    written = {*given, *(overrides or {})}
+    _nominal_wall(cfg, written)
     if cfg["robot.urdf"]:
         for key in [*given, *(overrides or {})]:
             prefix, _, name = key.rpartition(".")

@@ -155,6 +155,13 @@ SCHEMA: dict[str, Field] = {
     "simulation.substeps": Field(1, "-", "RK4 substeps of the plant per control period", _pos_int),
     "simulation.weights_every": Field(50, "samples", "store the network weights every this many control samples", _pos_int),
     "simulation.max_state": Field(1.0e6, "SI", "divergence bound: any |state| or |u| above it stops the run", _pos),
+    "simulation.voltage_plausible": Field(
+        1000.0,
+        "V",
+        "without an actuator limit, a |u| above this after 1 s marks the run as not regulating (metrics.json, stderr, exit status 4; "
+        "RealtimeController.healthy)",
+        _pos,
+    ),
     # --- robot (an arm of your own from a URDF; empty: the paper's two-link arm) ------------
     "robot.urdf": Field(
         "",
@@ -194,12 +201,15 @@ SCHEMA: dict[str, Field] = {
     "environment.model": Field(
         "kelvin_voigt",
         "-",
-        "the contact model of the wall (a registered one, anic.scenario.registry.ENVIRONMENTS): kelvin_voigt, a spring with damping",
+        "the contact model of the wall (a registered one, anic.scenario.registry.ENVIRONMENTS): kelvin_voigt (a spring with a damper) or hunt_crossley",
         None,
         ENVIRONMENTS.names,
     ),
     "environment.x_e": Field(
-        1.3, "m", "wall position along its normal (the paper's x); F_e = K_e (normal . X - x_e) for normal . X >= x_e (Step 1)", None
+        1.3,
+        "m",
+        "wall position along its normal (the paper's x); F_e = K_e (normal . X - x_e) for normal . X >= x_e (Step 1); the controllers are told controller.x_e_nominal",
+        None,
     ),
     "environment.normal": Field(
         [],
@@ -207,10 +217,17 @@ SCHEMA: dict[str, Field] = {
         "unit normal of the wall plane, pointing into the wall, in task coordinates (empty: the first task axis, the paper's x); force is regulated along it, position along the plane",
         None,
     ),
-    "environment.K_e": Field(2000.0, "N/m", "wall stiffness (Step 1); the controller is told controller.K_e_nominal", _pos),
+    "environment.K_e": Field(2000.0, "N/m", "wall stiffness (Step 1); the controllers are told controller.K_e_nominal", _pos),
     "environment.B_e": Field(
         0.0, "N s/m", "wall damping: F_e = max(K_e p + B_e p_dot, 0) for penetration p > 0 (ours; 0 in the paper)", _nonneg
     ),
+    "environment.mu": Field(
+        0.0,
+        "-",
+        "Coulomb friction along the surface, mu F_n tanh(|v_t|/v_smooth) against the sliding velocity v_t (ours; 0 in the paper)",
+        _nonneg,
+    ),
+    "environment.v_smooth": Field(0.01, "m/s", "sign(v_t) of the surface friction is simulated as tanh(|v_t| / v_smooth)", _pos),
     # --- reference --------------------------------------------------------------------
     "reference.path": Field(
         "circle",
@@ -311,8 +328,16 @@ SCHEMA: dict[str, Field] = {
     "controller.K_e_nominal": Field(
         2000.0,
         "N/m",
-        "the wall stiffness the controller is told (the plant's is environment.K_e); the start of its estimate (fixes.stiffness_adaptation, D25)",
+        "the wall stiffness every controller is told (the plant's is environment.K_e); when the scenario does not set it, "
+        "environment.K_e as written (before any Monte Carlo draw); the start of the ANIC's estimate (D25)",
         _pos,
+    ),
+    "controller.x_e_nominal": Field(
+        1.3,
+        "m",
+        "the wall position every controller is told (the plant's is environment.x_e); when the scenario does not set it, "
+        "environment.x_e as written (before any Monte Carlo draw)",
+        None,
     ),
     "controller.tau_stiffness": Field(0.05, "s", "averaging time of the wall-stiffness estimate (fixes.stiffness_adaptation, D25)", _pos),
     "controller.force_integral": Field(

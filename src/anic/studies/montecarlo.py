@@ -37,7 +37,7 @@ import pyarrow as pa
 
 from .._version import __version__
 from ..errors import ArgumentError
-from ..metrics import METRICS, ONLINE_KEYS
+from ..metrics import METRICS, ONLINE_KEYS, regulation_problems
 from ..results.montecarlo_report import make_figures, summary_markdown
 from ..scenario.resolve import resolve, to_toml
 from ..scenario.specs import Spec, parameter_columns, parse_spec
@@ -124,8 +124,19 @@ def _stats(values: Iterable[float]) -> dict:
     return {"n": int(a.size), "median": float(np.median(a)), "p95": float(np.percentile(a, 95)), "max": float(a.max())}
 
 
-def summarize(rows: list[dict], definition: dict, pos_m: float, force_N: float, param_cols: list[str]) -> dict:
-    """summary.json content: success rate, failure reasons, median / p95 / max of every metric."""
+def summarize(
+    rows: list[dict],
+    definition: dict,
+    pos_m: float,
+    force_N: float,
+    param_cols: list[str],
+    *,
+    voltage_plausible: float = 0.0,
+    voltage_limit: float = 0.0,
+) -> dict:
+    """summary.json content: success rate, failure reasons, median / p95 / max of every metric.
+    ``not_regulating`` counts the runs that did not diverge but do not regulate
+    (:func:`anic.metrics.regulation_problems` with the scenario's voltage rule)."""
     n = len(rows)
     succ = [success_of(r, pos_m, force_N) for r in rows]
     k = int(sum(succ))
@@ -138,6 +149,7 @@ def summarize(rows: list[dict], definition: dict, pos_m: float, force_N: float, 
         "position_above_threshold": sum(r["rms_pos_err_free_m"] > pos_m for r in ok),
         "no_contact_window": sum(r["rms_force_err_contact_N"] != r["rms_force_err_contact_N"] for r in ok),
         "force_above_threshold": sum(r["rms_force_err_contact_N"] > force_N for r in ok),
+        "not_regulating": sum(bool(regulation_problems(r, voltage_plausible, voltage_limit)) for r in ok),
     }
     lo, hi = wilson(k, n)
     metrics = {}
@@ -413,7 +425,15 @@ def _finish(out: Path, rows, base, specs, definition, wall, n_run_chunks, figure
     if definition["vary_sensor_seed"]:
         param_cols.append("sensors.seed")
     succ = [success_of(r, pos_m, force_N) for r in rows]
-    summary = summarize(rows, definition, pos_m, force_N, param_cols)
+    summary = summarize(
+        rows,
+        definition,
+        pos_m,
+        force_N,
+        param_cols,
+        voltage_plausible=base["simulation.voltage_plausible"],
+        voltage_limit=base["actuator.voltage_limit"],
+    )
     steps = definition["runs"] * int(round(base["simulation.duration"] / base["simulation.dt"]))
     summary["timing"] = {
         "this_invocation_wall_s": wall,
@@ -430,6 +450,12 @@ def _finish(out: Path, rows, base, specs, definition, wall, n_run_chunks, figure
     _write_tables(out, rows, succ, param_cols, meta)
     atomic_write(out / "summary.json", json.dumps(summary, indent=2, allow_nan=False, default=json_default) + "\n")
     atomic_write(out / "summary.md", summary_markdown(summary))
+    nr = summary["failure_reasons"]["not_regulating"]
+    if nr:
+        say(
+            f"montecarlo: {nr} of {len(rows)} runs did not diverge but do NOT REGULATE (a force error above the desired force, "
+            "or an implausible voltage; summary.md's failure reasons)"
+        )
     bad = summary["status"]["invalid"]
     if bad:
         common = max(summary["invalid_reasons"], key=summary["invalid_reasons"].get)

@@ -52,7 +52,9 @@ def run(
     wall = time.perf_counter() - t0
     sig = {k: np.asarray(v) for k, v in sig.items()}
     weights = {k: np.asarray(v) for k, v in weights.items()}
-    metrics = compute(sig, bool(div), float(t_div), voltage_limit=cfg["actuator.voltage_limit"])
+    metrics = compute(
+        sig, bool(div), float(t_div), voltage_limit=cfg["actuator.voltage_limit"], voltage_plausible=cfg["simulation.voltage_plausible"]
+    )
     metrics["wall_time_s"] = wall
     metrics["compile_time_s"] = t_compile if fresh else 0.0
     return RunResult(cfg, sig, weights, metrics, m)

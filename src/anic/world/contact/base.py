@@ -16,10 +16,31 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 
+import jax.numpy as jnp
+
 from ..._pytree import Pytree
 from ..._types import Scalar, TaskVec
 
-__all__ = ["Environment"]
+__all__ = ["Environment", "surface_friction", "tangential_axes"]
+
+
+def tangential_axes(X: TaskVec) -> TaskVec:
+    """Mask of the position coordinates along the surface: all but the normal (the first), the
+    orientation of a pose task (coordinates 3..5) left out."""
+    d = X.shape[0]
+    npos = 3 if d == 6 else d
+    return jnp.zeros_like(X).at[1:npos].set(1.0)
+
+
+def surface_friction(mu: Scalar, v_smooth: Scalar, F_n, X: TaskVec, dX: TaskVec) -> TaskVec:
+    """Coulomb friction along the surface, the force the arm exerts on it: F_t = μ F_n s(|v_t|) v_t/|v_t|
+    [N] with v_t the sliding velocity (the tangential part of Ẋ) and s(v) = tanh(v / v_smooth), the
+    joints' smooth sign (:func:`anic.world.plant.friction`); the surface pushes back with −F_t, against
+    the sliding. It only dissipates: F_t · v_t = μ F_n |v_t| tanh(|v_t| / v_smooth) >= 0."""
+    vt = tangential_axes(X) * dX
+    s2 = jnp.sum(vt * vt)
+    speed = jnp.sqrt(jnp.where(s2 > 0, s2, 1.0))  # a finite derivative at v_t = 0
+    return jnp.where(s2 > 0, mu * F_n * jnp.tanh(speed / v_smooth) / speed, 0.0) * vt
 
 
 class Environment(Pytree, ABC):
@@ -48,3 +69,8 @@ class Environment(Pytree, ABC):
     def static_penetration(self, F: float) -> float:
         """The depth p [m] at which the environment holds a static normal force F [N] (F >= 0); used to
         check that a path pressed against the wall stays reachable."""
+
+    @abstractmethod
+    def stiffness_at(self, F: float) -> float:
+        """dF_n/dp [N/m] where the environment holds a static normal force F [N] > 0: the linear stiffness
+        a controller is told by default (``controller.K_e_nominal`` unset)."""
