@@ -181,7 +181,7 @@ BAD = {
     "list_too_short": (lambda tp: _set("initial.q=[1.0]"), "initial.q", "must have 2 numbers, one per joint"),
     "list_too_long": (lambda tp: _set("initial.q=[1.0, 2.0, 3.0]"), "initial.q", "must have 2 numbers, one per joint"),
     "list_wrong_length_3": (lambda tp: _set("observer.gains=[1.0, 2.0]"), "observer.gains", "list of 3"),
-    "scalar_for_list": (lambda tp: _set("initial.q=1.0"), "initial.q", "list"),
+    "scalar_for_list": (lambda tp: _set("observer.gains=120.0"), "observer.gains", "expected a list of numbers"),  # not a per-joint key
     "list_for_scalar": (lambda tp: _set("simulation.dt=[0.001]"), "simulation.dt", "expected a number"),
     "string_in_list": (lambda tp: resolve("case1", {"initial.q": [1.0, "a"]}), "initial.q", "list of numbers"),
     "bad_choice": (lambda tp: _set("reference.path=square"), "reference.path", "circle"),
@@ -311,3 +311,11 @@ def test_base_may_be_another_scenario_file(tmp_path):
     (tmp_path / "c.toml").write_text('base = "missing.toml"\n')
     with pytest.raises(ConfigError, match="missing.toml"):
         resolve(tmp_path / "c.toml")
+
+
+def test_a_per_joint_key_given_one_number_means_it_for_every_joint():
+    """`--set controller.K_c1=500` is 500 for every joint of whatever arm (issue 20), in a file too."""
+    assert resolve("case1", dict([parse_override("controller.K_c1=500")]))["controller.K_c1"] == [500.0, 500.0]
+    assert resolve("case1", {"initial.q": 1.0})["initial.q"] == [1.0, 1.0]
+    with pytest.raises(ConfigError, match="a number .the same for every joint. or a list of numbers"):
+        resolve("case1", {"controller.K_c1": "x"})

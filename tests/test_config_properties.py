@@ -9,6 +9,7 @@ import math
 import tempfile
 from pathlib import Path
 
+import numpy as np
 import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
@@ -135,8 +136,6 @@ def bad_values(key):
     s = [
         JUNK,
         st.booleans(),
-        FINITE,
-        st.integers(),
         wrong_len,
         with_element(NONFINITE),
         with_element(st.booleans()),
@@ -147,6 +146,10 @@ def bad_values(key):
     ]
     if neg:
         s.append(with_element(st.floats(max_value=-1e-300, allow_infinity=False, allow_nan=False)))
+    if not SCHEMA[key].per_joint:  # a per-joint key takes one number for every joint (a scalar is valid)
+        s += [FINITE, st.integers()]
+    elif neg:
+        s.append(st.floats(max_value=-1e-300, allow_infinity=False, allow_nan=False))
     return st.one_of(*s)
 
 
@@ -280,7 +283,9 @@ def key_and_valid_value(draw):
 def test_valid_value_resolves_and_round_trips_through_toml(kv):
     key, value = kv
     cfg = resolve("case1", {key: value})
-    assert cfg[key] == value  # normalised (ints to floats for float keys) but equal
+    if key == "environment.normal":  # a direction, stored at unit length
+        value = list(np.asarray(value) / np.linalg.norm(value))
+    assert cfg[key] == pytest.approx(value, rel=1e-15) if key == "environment.normal" else cfg[key] == value  # normalised but equal
     with tempfile.TemporaryDirectory() as d:
         path = Path(d) / "scenario.toml"
         path.write_text(to_toml(cfg, version="0.0.0"))

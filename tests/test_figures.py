@@ -87,3 +87,53 @@ def test_helpers():
     assert len(td) <= 5002 and np.all(np.diff(td) > 0)
     assert yd.max() == 5.0 and td[0] == 0.0 and td[-1] == 1.0
     assert divergence_time({"t": t, "q": np.zeros((t.size, 2))}) is None
+
+
+def test_a_diverged_run_is_drawn_up_to_its_divergence():
+    """The time axes of a diverged run end shortly after the divergence (not 50 s around 0.09 s of data),
+    and its animation has frames up to the divergence only (issue 20)."""
+    from anic.results.figures import build_figures
+
+    cfg = resolve("case1")
+    t = np.arange(0, 50.0, 0.001)
+    n, k = t.size, 90  # diverged at 0.09 s
+    sig = {
+        name: np.zeros((n, 2))
+        for name in (
+            "q",
+            "dq",
+            "i",
+            "q_hat",
+            "dq_hat",
+            "i_hat",
+            "X",
+            "dX",
+            "X_hat",
+            "dX_hat",
+            "X_r",
+            "dX_r",
+            "F_e",
+            "F_meas",
+            "F_d",
+            "F_ref",
+            "u",
+            "contact",
+        )
+    }
+    sig["t"] = t
+    for name, v in sig.items():
+        if name != "t":
+            v[k:] = np.nan
+    figs = build_figures(sig, {"t": np.array([0.0, 0.05])}, cfg)
+    try:
+        for stem, fig in figs:
+            for ax in fig.axes:
+                if ax.get_xlabel() == "time (s)":
+                    assert ax.get_xlim()[1] < 0.2, (stem, ax.get_xlim())
+    finally:
+        for _, fig in figs:
+            plt.close(fig)
+    from anic.results.animate import Scene
+
+    sc = Scene(sig, cfg)
+    assert sc.t[-1] < 0.09 and sc.n_frames >= 1 and np.all(np.isfinite(sc.points))

@@ -13,8 +13,14 @@ from anic.scenario.registry import CONTROLLERS, OBSERVERS
 from anic.scenario.resolve import resolve
 
 #: the actual environment changed in every way a scenario or a Monte Carlo draw can change it
-OTHER_WALL = {"environment.x_e": 1.27, "environment.K_e": 3500.0, "environment.B_e": 120.0, "environment.mu": 0.3,
-              "environment.model": "hunt_crossley", "environment.exponent": 1.4}
+OTHER_WALL = {
+    "environment.x_e": 1.27,
+    "environment.K_e": 3500.0,
+    "environment.B_e": 120.0,
+    "environment.mu": 0.3,
+    "environment.model": "hunt_crossley",
+    "environment.exponent": 1.4,
+}
 
 
 def _leaves(tree):
@@ -62,3 +68,16 @@ def test_a_monte_carlo_draw_moves_the_wall_not_what_the_controllers_are_told(tmp
     d = prepare(base, specs, 0, 3)
     assert float(d.model.plant.environment.x_e) > 1.32 and float(d.model.plant.environment.K_e) > 2700.0
     assert float(d.model.controller.wall.x_e) == 1.3 and float(d.model.controller.wall.K_e) == 2000.0
+
+
+def test_a_wall_normal_is_a_direction_stored_at_unit_length():
+    """A non-unit environment.normal is scaled to unit length by resolve, visibly: the resolved scenario
+    (config.toml, `anic config`) holds the unit vector the loop uses (issue 20: not silently)."""
+    cfg = resolve("case1", {"environment.normal": [3.0, 4.0]})
+    assert cfg["environment.normal"] == pytest.approx([0.6, 0.8], rel=1e-15)
+    from anic.scenario.resolve import to_toml
+
+    assert "normal = [0.6, 0.8]" in to_toml(cfg) and resolve("case1", {"environment.normal": [0.6, 0.8]})["environment.normal"] == [
+        0.6,
+        0.8,
+    ]

@@ -185,6 +185,11 @@ class Scene:
         self.robot = robot
         t = np.asarray(signals["t"], dtype=np.float64)
         q = np.asarray(signals["q"], dtype=np.float64)
+        # a diverged run: frames up to the divergence only (the recorded samples after it are NaN)
+        finite = np.isfinite(q.reshape(len(q), -1)).all(axis=1)
+        end = len(t) if finite.all() else max(1, int(np.argmin(finite)))
+        signals = {k: (np.asarray(v)[:end] if np.ndim(v) and len(v) == len(t) else v) for k, v in signals.items()}
+        t, q = t[:end], q[:end]
         d = np.shape(signals["X"])[1]
         if d < 2:
             raise ValueError(f"an animation needs a task space of 2 or 3 coordinates, this run has {d}")

@@ -14,8 +14,8 @@
 =====  ====================  =========================================================
 
 n is ``first_figure`` (1 for Case 1, 8 for Case 2, 15 for Case 3). Samples after a
-divergence are NaN: the lines simply end there, the time axes still span the whole run,
-a dotted vertical line marks the divergence and the suptitle says when it happened.
+divergence are NaN: the time axes end shortly after the divergence (10 % of the time to it more),
+a dotted vertical line marks it and the suptitle says when it happened.
 Long signals are decimated for plotting by keeping each block's minimum and maximum, so
 peaks and chattering envelopes survive. Only the Agg backend is used; every figure is
 closed after it is saved.
@@ -139,6 +139,8 @@ def _shade(ax, spans: list[tuple[float, float]], label: str | None = None):
 
 def _finish_time_axes(axes, t: np.ndarray, t_div: float | None, xlabel: bool = True):
     t0, t1 = float(t[0]), float(t[-1])
+    if t_div is not None:  # a diverged run: the axes end shortly after the divergence, not 50 s later
+        t1 = min(t1, t_div + 0.1 * (t_div - t0) + 2 * float(t[1] - t[0] if len(t) > 1 else 0.0))
     for ax in axes:
         ax.set_xlim(t0, t1 if t1 > t0 else t0 + 1.0)
         ax.grid(True, lw=0.4, alpha=0.5)
@@ -337,10 +339,20 @@ def _fig_workspace_3d(sig, ctx):
     return fig, "workspace path"
 
 
+#: how the paper's weights are labelled (others: by their name)
+_WEIGHT_LABELS = {"W_o": "$\\hat{W}_o$", "W1": "$\\hat{W}_1$", "W2": "$\\hat{W}_2$"}
+
+
 def _fig_weights(weights, ctx, t_sig):
-    fig, axes = _new(3)
+    keys = [k for k in weights if k != "t"]  # the blocks' own weights (Controller/Observer.weights): none for a baseline
+    fig, axes = _new(max(1, len(keys)))
     tw = np.asarray(weights["t"])
-    for ax, key, lab in zip(axes, ("W_o", "W1", "W2"), ("$\\hat{W}_o$", "$\\hat{W}_1$", "$\\hat{W}_2$")):
+    if not keys:
+        axes[0].text(
+            0.5, 0.5, "this run's controller and observer have no network weights", ha="center", va="center", transform=axes[0].transAxes
+        )
+    for ax, key in zip(axes, keys):
+        lab = _WEIGHT_LABELS.get(key, key)
         w = np.asarray(weights[key], dtype=float)
         w2d = w.reshape(w.shape[0], -1)
         if ctx["t_div"] is not None:  # the engine freezes the states at a divergence: hide the frozen tail

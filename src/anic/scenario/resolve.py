@@ -20,11 +20,11 @@ import tomli_w
 
 from .._setup import configure
 from ..errors import ConfigError, one_line
-from .arm import TWO_LINK, is_pose, robot_chain, task_dim
+from .arm import TWO_LINK, is_pose, joint_count, robot_chain, task_dim
 from .blocks import environment
 from .parts import read_csv
 from .registry import CONTROLLERS, OBSERVERS
-from .schema import FIXES, PATH_KEYS, PRESETS, SCHEMA, TABLE1_OBSERVER, TWO_LINK_KEYS, coerce, unknown
+from .schema import FIXES, PATH_KEYS, PRESETS, SCHEMA, TABLE1_OBSERVER, TWO_LINK_KEYS, Each, coerce, expand, unknown
 from .specs import parse_dimension, parse_spec, parse_weights
 from .validate import check_scenario
 
@@ -64,13 +64,17 @@ def _flatten(d: dict, prefix: str = "") -> dict[str, Any]:
     return out
 
 
-def apply_overrides(cfg: dict[str, Any], overrides: dict[str, Any]) -> dict[str, Any]:
-    """Return a copy of ``cfg`` with validated ``overrides`` (dotted keys) applied."""
+def apply_overrides(cfg: dict[str, Any], overrides: dict[str, Any], *, each: bool = True) -> dict[str, Any]:
+    """Return a copy of ``cfg`` with validated ``overrides`` (dotted keys) applied. A per-joint key
+    given one number means that number for every joint: with ``each`` it becomes a list as long as
+    ``cfg``'s value of the key (``resolve`` expands it once the arm, and so n, is known)."""
     out = dict(cfg)
     for key, value in overrides.items():
         if key not in SCHEMA:
             raise unknown(key)
         out[key] = coerce(key, value)
+        if each and isinstance(out[key], Each):
+            out[key] = [float(out[key])] * len(cfg[key])
     return out
 
 
@@ -159,10 +163,11 @@ def resolve(source: str | Path | None = "case1", overrides: dict[str, Any] | Non
     configure()
     cfg = {k: f.default for k, f in SCHEMA.items()}
     given = load_scenario(source) if source is not None else {}
-    cfg = apply_overrides(cfg, given)
+    cfg = apply_overrides(cfg, given, each=False)
     if variant is not None:
-        cfg = apply_overrides(cfg, variant_overrides(variant))
-    cfg = apply_overrides(cfg, overrides or {})
+        cfg = apply_overrides(cfg, variant_overrides(variant), each=False)
+    cfg = apply_overrides(cfg, overrides or {}, each=False)
+    expand(cfg, joint_count(cfg))  # a per-joint key given one number: that number for every joint
     written = {*given, *(overrides or {})}
     _nominal_wall(cfg, written)
     if cfg["robot.urdf"]:
@@ -220,6 +225,10 @@ def _check_sizes_per_joint(cfg: dict[str, Any]) -> None:
             "environment.normal",
             f"must be a nonzero vector of {nd} numbers (one per {'position' if pose else 'task'} axis) or empty, got {normal!r}",
         )
+    if normal:  # a direction: stored at unit length, so that config.toml and `anic config` show the one used
+        size = math.hypot(*normal)
+        if size != 1.0:
+            cfg["environment.normal"] = [x / size for x in normal]
     if cfg["reference.path"] == "plane_circle":
         c = cfg["reference.plane_circle.center"]
         if len(c) != n and not (pose and len(c) == 3):

@@ -28,8 +28,10 @@ __all__ = [
     "TABLE1_OBSERVER",
     "TWO_LINK_KEYS",
     "PATH_KEYS",
+    "Each",
     "Field",
     "coerce",
+    "expand",
     "unknown",
     "variant_name",
 ]
@@ -214,7 +216,8 @@ SCHEMA: dict[str, Field] = {
     "environment.normal": Field(
         [],
         "-",
-        "unit normal of the wall plane, pointing into the wall, in task coordinates (empty: the first task axis, the paper's x); force is regulated along it, position along the plane",
+        "normal of the wall plane, pointing into the wall, in task coordinates (empty: the first task axis, the paper's x); "
+        "a direction: resolve scales it to unit length (config.toml holds the unit vector); force is regulated along it, position along the plane",
         None,
     ),
     "environment.K_e": Field(2000.0, "N/m", "wall stiffness (Step 1); the controllers are told controller.K_e_nominal", _pos),
@@ -501,6 +504,17 @@ def unknown(key: str) -> ConfigError:
     return ConfigError(key, f"unknown key{extra}")
 
 
+class Each(float):
+    """A per-joint key given one number: that number for every joint (:func:`expand`)."""
+
+
+def expand(cfg: dict[str, Any], n: int) -> None:
+    """Replace every per-joint value given as one number (:class:`Each`) by a list of ``n`` of it."""
+    for key, v in cfg.items():
+        if isinstance(v, Each):
+            cfg[key] = [float(v)] * n
+
+
 def coerce(key: str, value: Any) -> Any:
     """Check the type of ``value`` against the key's default and its field check; return it normalised."""
     field = SCHEMA[key]
@@ -545,9 +559,11 @@ def coerce(key: str, value: Any) -> Any:
         if not isinstance(value, list) or not all(isinstance(x, str) for x in value):
             raise ConfigError(key, f'expected a list of strings like ["plant.actual.m1*=uniform(-0.3, 0.3)"], got {value!r}')
         out = list(value)
+    elif isinstance(d, list) and field.per_joint and not isinstance(value, list):
+        out = Each(number(value, "a number (the same for every joint) or a list of numbers, one per joint"))
     elif isinstance(d, list):
         if not isinstance(value, list):
-            raise ConfigError(key, f"expected a list like {d!r}, got {value!r}")
+            raise ConfigError(key, f"expected a list of numbers{', one per joint' if field.per_joint else ''}, got {value!r}")
         out = [number(x, "a list of numbers") for x in value]
     else:  # pragma: no cover - schema bug
         raise TypeError(key)

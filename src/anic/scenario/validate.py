@@ -167,7 +167,7 @@ def _check_chain(cfg: dict[str, Any]) -> None:
     if not cond(J0) >= CHAIN_CONDITION:
         raise ConfigError(
             "initial.q",
-            f"q(0) = {list(np.round(q, 6))} rad is (near) a singular pose of the arm: "
+            f"q(0) = {np.round(q, 6).tolist()} rad is (near) a singular pose of the arm: "
             f"σ_min(J)/σ_max(J) = {cond(J0):.3g} < {CHAIN_CONDITION}; choose a pose away from singularities",
         )
     ref = reference(cfg, X0)  # the path exactly as the loop will see it
