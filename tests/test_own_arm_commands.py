@@ -105,3 +105,30 @@ def test_a_study_whose_draws_are_all_invalid_stops_before_it_starts(tmp_path, ca
         line = err.strip().splitlines()[-1]
         assert "`plant.actual.m1`" in line and "every one of the" in line and "fix the perturbation set" in line, err
         assert not out.exists()
+
+
+def test_without_pinocchio_a_urdf_scenario_is_one_line_naming_the_extra(monkeypatch, capsys, tmp_path):
+    """`anic run puma3` on a machine without Pinocchio: one line that names anic[urdf], exit 2 (0.5 printed a
+    33-line traceback advising `pip install pin`)."""
+    import sys
+
+    from anic.scenario import arm
+
+    arm._chain.cache_clear()
+    monkeypatch.setitem(sys.modules, "pinocchio", None)  # `import pinocchio` raises ImportError
+    try:
+        rc = main(["run", "puma3", "--out", str(tmp_path / "o")])
+    finally:
+        arm._chain.cache_clear()
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and "anic[urdf]" in err[0] and "`robot.urdf`" in err[0], err
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_bad_perturbation_index_writes_nothing(tmp_path, capsys):
+    """`--perturb` with an element index beyond the arm's joints: exit 2 before anything is written, so the
+    corrected rerun into the same --out is not refused as "a different study" (issue 20)."""
+    out = tmp_path / "mc"
+    rc = main(["montecarlo", "puma3", "--runs", "2", "--devices", "1", "--out", str(out), "--perturb", "initial.q[7]+=uniform(0, 0.01)"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "out of range" in err and not out.exists(), err
