@@ -45,7 +45,7 @@ def _metrics(m):
 
 
 def _finite(met):
-    return all(v is None or isinstance(v, (bool, int)) or math.isfinite(v) for v in met.values())
+    return all(v is None or isinstance(v, (bool, int, list)) or math.isfinite(v) for v in met.values())
 
 
 @pytest.fixture(scope="module")
@@ -74,7 +74,7 @@ def test_baseline_tracks_and_regulates_case1(runs, name, pos, force, force_max, 
     assert met["rms_pos_err_free_m"] <= pos
     assert met["rms_force_err_contact_N"] <= force
     assert met["max_abs_force_err_contact_N"] <= force_max
-    assert met["rms_y_err_contact_m"] <= 0.004  # y still follows the path along the wall
+    assert met["rms_pos_err_t_contact_m"] <= 0.004  # y still follows the path along the wall
     assert met["peak_contact_force_N"] <= 70.0  # entry overshoot of at most 20 N
     assert met["max_abs_voltage_V"] <= volt
     assert met["rms_voltage_step_V"] <= 3.0  # no chatter

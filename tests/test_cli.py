@@ -23,7 +23,7 @@ METRIC_KEYS = [
     "rms_pos_err_free_m",
     "rms_force_err_contact_N",
     "max_abs_force_err_contact_N",
-    "rms_y_err_contact_m",
+    "rms_pos_err_t_contact_m",
     "peak_contact_force_N",
     "contact_time_s",
     "rms_vel_obs_err_rad_s",
@@ -198,7 +198,7 @@ def test_run_metrics_json(run_dir):
     e = d["dq"][late] - d["dq_hat"][late]
     np.testing.assert_allclose(m["rms_vel_obs_err_rad_s"], np.sqrt(np.mean(np.sum(e**2, axis=1))), rtol=1e-10)
     if m["contact_time_s"] < metrics_mod.CONTACT_SETTLE_S:  # no settled contact window
-        assert m["rms_force_err_contact_N"] is None and m["rms_y_err_contact_m"] is None
+        assert m["rms_force_err_contact_N"] is None and m["rms_pos_err_t_contact_m"] is None
 
 
 def test_run_config_toml_re_resolves(run_dir):
@@ -213,7 +213,9 @@ def test_run_timeseries(run_dir):
     n = int(round(SHORT_DURATION / 0.001))
     with open(out / "timeseries.csv") as f:
         header = f.readline().strip().split(",")
-    assert header[0] == "t" and {"q_1", "q_2", "F_e_1", "u_2", "i_hat_1", "X_r_2"} <= set(header)
+    # per joint _1, _2; per task axis the wall's frame: normal n, tangent t1 (the controller's z1, nn1 too)
+    assert header[0] == "t" and {"q_1", "q_2", "F_e_n", "u_2", "i_hat_1", "X_r_t1", "z1_n", "nn1_t1", "z2_2"} <= set(header)
+    assert not {"X_1", "F_e_1", "z1_1"} & set(header)
     assert len(header) == len(set(header))
     table = np.loadtxt(out / "timeseries.csv", delimiter=",", skiprows=1)
     assert table.shape == (n, len(header))
@@ -225,9 +227,9 @@ def test_run_timeseries(run_dir):
         assert d[name].shape[0] == n, name
     # the CSV columns are the npz signals (printed with 10 significant digits)
     col = {h: j for j, h in enumerate(header)}
-    for name in ("q", "u", "F_e", "dq_hat"):
-        for k in range(d[name].shape[1]):
-            np.testing.assert_allclose(table[:, col[f"{name}_{k + 1}"]], d[name][:, k], rtol=1e-9, atol=1e-12)
+    for name, suffixes in (("q", "12"), ("u", "12"), ("dq_hat", "12"), ("F_e", ("n", "t1")), ("X", ("n", "t1"))):
+        for k, suffix in enumerate(suffixes):
+            np.testing.assert_allclose(table[:, col[f"{name}_{suffix}"]], d[name][:, k], rtol=1e-9, atol=1e-12)
     assert np.all(np.isfinite(d["q"]))
 
 

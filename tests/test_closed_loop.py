@@ -15,7 +15,7 @@ from conftest import cached_run
 
 
 def finite_metrics(m):
-    return all(v is None or isinstance(v, (bool, int)) or math.isfinite(v) for v in m.values())
+    return all(v is None or isinstance(v, (bool, int, list)) or math.isfinite(v) for v in m.values())
 
 
 #: the bounds of docs/results.md (issue 10), 50 s runs
@@ -37,7 +37,7 @@ def test_corrected_cases_meet_the_bounds(case, peak_range, entries, contact_time
     assert m["rms_pos_err_free_m"] <= pos_bound
     assert m["rms_force_err_contact_N"] <= force_bound
     assert m["max_abs_force_err_contact_N"] <= 6 * force_bound
-    assert m["rms_y_err_contact_m"] <= 0.006  # position is still tracked along the wall
+    assert m["rms_pos_err_t_contact_m"] <= 0.006  # position is still tracked along the wall
     assert peak_range[0] <= m["peak_contact_force_N"] <= peak_range[1]
     assert m["contact_entries"] == entries  # the circle passes the wall x >= 1.3 m three times in 50 s
     assert contact_time[0] <= m["contact_time_s"] <= contact_time[1]

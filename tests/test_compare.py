@@ -30,7 +30,7 @@ def test_every_entry_runs_and_gives_finite_metrics(case1_all):
     for name, r in case1_all.items():
         m = r.metrics
         for k, v in m.items():
-            assert v is None or isinstance(v, (bool, int)) or math.isfinite(v), (name, k, v)
+            assert v is None or isinstance(v, (bool, int, list)) or math.isfinite(v), (name, k, v)
         # reverting D2 leaves x̂3 a lumped acceleration: 0.4 m / 50 N errors without D25, and D25's
         # force integral on that broken loop diverges (docs/evidence.md)
         if name not in ("as_printed", "anic_hgo", "revert_observer_motor_model"):

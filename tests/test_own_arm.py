@@ -203,7 +203,7 @@ def test_puma_presets_meet_their_stated_bounds(preset):
     r = anic.run(preset)
     m = r.metrics
     assert not m["diverged"] and m["contact_entries"] == 3 and m["contact_time_s"] > 5.0
-    assert m["rms_pos_err_free_m"] <= 0.010 and m["rms_y_err_contact_m"] <= 0.010
+    assert m["rms_pos_err_free_m"] <= 0.010 and m["rms_pos_err_t_contact_m"] <= 0.010
     assert m["rms_force_err_contact_N"] <= 1.5 and m["max_abs_voltage_V"] <= 20.0
     if preset == "puma6":
         assert m["rms_orient_err_free_rad"] <= 0.010

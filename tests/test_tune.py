@@ -132,6 +132,7 @@ def test_voltage_excess_counts_above_the_limit():
     "terms, problem",
     [
         (["rms_pos_err=1"], "did you mean 'rms_pos_err_free_m'"),
+        (["rms_pos_err_x_free_m=1"], "did you mean 'rms_pos_err_n_free_m'"),  # 0.5's name points to its new one
         (["rms_pos_err_free_m"], "METRIC=WEIGHT"),
         (["rms_pos_err_free_m=-1"], ">= 0"),
         (["rms_pos_err_free_m=x"], "number"),

@@ -99,6 +99,9 @@ class CubicWall(anic.Environment):
     def static_penetration(self, F):
         return (F / float(self.K_3)) ** (1.0 / 3.0)
 
+    def stiffness_at(self, F):
+        return 3.0 * float(self.K_3) * self.static_penetration(F) ** 2  # dF/dp = 3 K_3 p²
+
 
 CUBIC = EnvironmentEntry(
     name="cubic",
@@ -211,6 +214,8 @@ def test_a_new_contact_model_is_one_class_and_its_registration(registered):
     from anic.scenario.validate import _x_wall
 
     assert _x_wall(cfg) == pytest.approx(1.3 + (50.0 / 3.2e6) ** (1 / 3), rel=1e-12)
+    # and the controllers are told its local stiffness where it holds F_d (3 K_3 p² = 6 kN/m), not its law
+    assert cfg["controller.K_e_nominal"] == pytest.approx(3.0 * 3.2e6 * (50.0 / 3.2e6) ** (2 / 3), rel=1e-12)
 
 
 def test_a_new_study_is_one_function_and_a_subcommand(registered, tmp_path):

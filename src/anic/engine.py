@@ -76,8 +76,9 @@ class Model(Pytree):
 
 
 #: The common core of the recorded signals: name -> (unit, description). Vector signals have one
-#: column per joint or task axis (suffix _1, _2 in tables). Each block adds its own (``SIGNALS`` of
-#: the controller and the observer); :func:`signal_table` gives a model's whole set.
+#: column per joint (suffix _1, _2, ... in tables) or per task axis (:data:`TASK_SIGNALS`, suffixes
+#: of :func:`task_axis_names`). Each block adds its own (``SIGNALS`` of the controller and the
+#: observer); :func:`signal_table` gives a model's whole set.
 SIGNALS: dict[str, tuple[str, str]] = {
     "t": ("s", "time of the sample"),
     "q": ("rad", "joint positions (actual)"),
@@ -99,6 +100,27 @@ SIGNALS: dict[str, tuple[str, str]] = {
     "u": ("V", "armature voltages applied (after limits and delay)"),
     "contact": ("-", "controller mode per task axis (1 = contact)"),
 }
+
+
+#: The core signals with one value per task axis, in the wall's frame (the others are per joint).
+TASK_SIGNALS = frozenset({"X", "dX", "X_hat", "dX_hat", "X_r", "dX_r", "F_e", "F_meas", "F_d", "F_ref", "contact"})
+
+
+def task_axis_names(d: int) -> list[str]:
+    """Names of the ``d`` task axes in the wall's frame: the normal ``n`` (into the wall), the
+    tangents ``t1``, ``t2``; a pose task (d = 6) adds the rotation-vector components ``rn``,
+    ``rt1``, ``rt2``. In the paper's unturned two-link setup n is its x and t1 its y."""
+    pos = ["n", "t1", "t2"]
+    if d == 6:
+        return pos + ["r" + a for a in pos]
+    if d <= 3:
+        return pos[:d]
+    raise ValueError(f"a task of {d} coordinates has no axis names; anic's tasks have 1-3 (position) or 6 (pose)")
+
+
+def task_signals(m: Model) -> frozenset[str]:
+    """The names among :func:`signal_table` that are per task axis: the core's and the blocks' own."""
+    return TASK_SIGNALS | type(m.controller).TASK_SIGNALS | type(m.observer).TASK_SIGNALS
 
 
 def signal_table(m: Model) -> dict[str, tuple[str, str]]:
@@ -326,7 +348,7 @@ def _run_metrics(m: Model):
         return ((k + 1, x2, keep, t_div), acc), None
 
     (carry, acc), _ = jax.lax.scan(body, (carry0, met.online_init(n)), None, length=m.n_steps)
-    out = met.online_finalize(acc, m.dt, pose=met.position_axes(n) < n)
+    out = met.online_finalize(acc, m.dt, pose=met.position_axes(n) < n, spatial=met.position_axes(n) >= 3)
     out["diverged"], out["diverged_at_s"] = carry[2], carry[3]
     return out
 

@@ -19,6 +19,13 @@ FREE_AFTER_S = 2.0
 CONTACT_SETTLE_S = 0.5
 OBSERVER_AFTER_S = 1.0
 
+#: names of anic 0.5 -> the names of the wall's frame they became (0.6; messages point from the old to the new)
+RENAMED = {
+    "rms_pos_err_x_free_m": "rms_pos_err_n_free_m",
+    "rms_pos_err_y_free_m": "rms_pos_err_t1_free_m",
+    "rms_y_err_contact_m": "rms_pos_err_t_contact_m",
+}
+
 #: metric name -> (unit, description)
 METRICS: dict[str, tuple[str, str]] = {
     "rms_pos_err_free_m": ("m", "RMS of |X_r - X| over free-space samples, t >= 2 s (the position part of a pose task)"),
@@ -26,13 +33,14 @@ METRICS: dict[str, tuple[str, str]] = {
         "rad",
         "pose task only: RMS of |φ_r - φ| (rotation vectors from the initial orientation; the orientation error to second order), same window",
     ),
-    "rms_pos_err_x_free_m": ("m", "RMS of x_r - x over free-space samples, t >= 2 s"),
-    "rms_pos_err_y_free_m": ("m", "RMS of y_r - y over free-space samples, t >= 2 s"),
+    "rms_pos_err_n_free_m": ("m", "RMS of the position error along the wall's normal n (the paper's x), free-space samples, t >= 2 s"),
+    "rms_pos_err_t1_free_m": ("m", "the same along the first tangential axis t1 of the wall's frame (the paper's y)"),
+    "rms_pos_err_t2_free_m": ("m", "the same along the second tangential axis t2 (a spatial task; null for a planar one)"),
     "rms_force_err_contact_N": ("N", "RMS of F_d - F_e along the wall normal (x in Sec. 5), contact samples >= 0.5 s after entry"),
     "max_abs_force_err_contact_N": ("N", "max |F_d - F_e| along the wall normal, same window"),
-    "rms_y_err_contact_m": (
+    "rms_pos_err_t_contact_m": (
         "m",
-        "RMS of the position error along the wall (y_r - y for the planar arm; all task axes but the normal), same window",
+        "RMS of the position error along the wall (every tangential position axis: t1, t2; y_r - y for the paper's arm), contact window",
     ),
     "peak_contact_force_N": ("N", "largest measured contact force"),
     "contact_time_s": ("s", "time spent in contact mode"),
@@ -135,11 +143,12 @@ def compute(
     out = {
         "rms_pos_err_free_m": _rms_norm(E[:, :P], free),
         "rms_orient_err_free_rad": _rms_norm(E[:, 3:], free) if P < E.shape[1] else None,
-        "rms_pos_err_x_free_m": _rms_norm(E[:, 0], free),
-        "rms_pos_err_y_free_m": _rms_norm(E[:, 1], free),
+        "rms_pos_err_n_free_m": _rms_norm(E[:, 0], free),
+        "rms_pos_err_t1_free_m": _rms_norm(E[:, 1], free),
+        "rms_pos_err_t2_free_m": _rms_norm(E[:, 2], free) if P >= 3 else None,
         "rms_force_err_contact_N": _rms_norm(F_err, in_c),
         "max_abs_force_err_contact_N": _max_abs(F_err, in_c),
-        "rms_y_err_contact_m": _rms_norm(E[:, 1:P], in_c),
+        "rms_pos_err_t_contact_m": _rms_norm(E[:, 1:P], in_c),
         "peak_contact_force_N": _max_abs(sig["F_e"][:, 0], valid),
         "contact_time_s": float(np.sum((contact[:, 0] > 0.5) & valid) * dt),
         "contact_entries": int(len(entries)),
@@ -170,11 +179,12 @@ def compute(
 ONLINE_KEYS = (
     "rms_pos_err_free_m",
     "rms_orient_err_free_rad",
-    "rms_pos_err_x_free_m",
-    "rms_pos_err_y_free_m",
+    "rms_pos_err_n_free_m",
+    "rms_pos_err_t1_free_m",
+    "rms_pos_err_t2_free_m",
     "rms_force_err_contact_N",
     "max_abs_force_err_contact_N",
-    "rms_y_err_contact_m",
+    "rms_pos_err_t_contact_m",
     "peak_contact_force_N",
     "contact_time_s",
     "contact_entries",
@@ -196,12 +206,13 @@ def online_init(n: int) -> dict:
         "free_n",
         "free_e2",
         "free_o2",
-        "free_x2",
-        "free_y2",
+        "free_n2",
+        "free_t12",
+        "free_t22",
         "c_n",
         "c_f2",
         "c_fmax",
-        "c_y2",
+        "c_t2",
         "peak_F",
         "contact_n",
         "entries",
@@ -241,13 +252,14 @@ def online_update(acc: dict, rec: dict, t, valid, voltage_limit=0.0) -> dict:
         free_n=acc["free_n"] + free,
         free_e2=acc["free_e2"] + free * jnp.sum(E[:P] ** 2),
         free_o2=acc["free_o2"] + free * jnp.sum(E[P:] ** 2),
-        free_x2=acc["free_x2"] + free * E[0] ** 2,
-        free_y2=acc["free_y2"] + free * E[1] ** 2,
+        free_n2=acc["free_n2"] + free * E[0] ** 2,
+        free_t12=acc["free_t12"] + free * E[1] ** 2,
+        free_t22=acc["free_t22"] + free * (E[2] ** 2 if P >= 3 else 0.0),
         c_n=acc["c_n"] + win,
         c_f2=acc["c_f2"] + win * F_err**2,
         c_fd=acc["c_fd"] + win * jnp.abs(rec["F_d"][0]),
         c_fmax=mx(acc["c_fmax"], jnp.abs(F_err), win),
-        c_y2=acc["c_y2"] + win * jnp.sum(E[1:P] ** 2),
+        c_t2=acc["c_t2"] + win * jnp.sum(E[1:P] ** 2),
         peak_F=mx(acc["peak_F"], rec["F_e"][0], v),
         contact_n=acc["contact_n"] + v * c,
         entries=acc["entries"] + v * entered,
@@ -269,18 +281,20 @@ def online_update(acc: dict, rec: dict, t, valid, voltage_limit=0.0) -> dict:
     )
 
 
-def online_finalize(acc: dict, dt, pose: bool = False) -> dict:
-    """Metrics from the accumulators (NaN where :func:`compute` gives None)."""
+def online_finalize(acc: dict, dt, pose: bool = False, spatial: bool = False) -> dict:
+    """Metrics from the accumulators (NaN where :func:`compute` gives None); ``spatial``: the task has
+    three position coordinates (so a second tangential axis)."""
     rms = lambda s, n: jnp.where(n > 0, jnp.sqrt(s / jnp.maximum(n, 1)), jnp.nan)
     mx = lambda a, n: jnp.where(n > 0, a, jnp.nan)
     return {
         "rms_pos_err_free_m": rms(acc["free_e2"], acc["free_n"]),
         "rms_orient_err_free_rad": jnp.where(pose, rms(acc["free_o2"], acc["free_n"]), jnp.nan),
-        "rms_pos_err_x_free_m": rms(acc["free_x2"], acc["free_n"]),
-        "rms_pos_err_y_free_m": rms(acc["free_y2"], acc["free_n"]),
+        "rms_pos_err_n_free_m": rms(acc["free_n2"], acc["free_n"]),
+        "rms_pos_err_t1_free_m": rms(acc["free_t12"], acc["free_n"]),
+        "rms_pos_err_t2_free_m": jnp.where(spatial, rms(acc["free_t22"], acc["free_n"]), jnp.nan),
         "rms_force_err_contact_N": rms(acc["c_f2"], acc["c_n"]),
         "max_abs_force_err_contact_N": mx(acc["c_fmax"], acc["c_n"]),
-        "rms_y_err_contact_m": rms(acc["c_y2"], acc["c_n"]),
+        "rms_pos_err_t_contact_m": rms(acc["c_t2"], acc["c_n"]),
         "peak_contact_force_N": mx(acc["peak_F"], acc["valid_n"]),
         "contact_time_s": acc["contact_n"] * dt,
         "contact_entries": acc["entries"],

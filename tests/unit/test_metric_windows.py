@@ -87,11 +87,11 @@ def expected():
     n_free = int(np.sum((t >= 2.0) & ~((t >= 3.0) & (t < 4.5)) & ~((t >= 5.0) & (t < 5.3))))
     return {
         "rms_pos_err_free_m": np.sqrt(((n_free - 1) * 0.005**2 + 0.05**2) / n_free),
-        "rms_pos_err_x_free_m": np.sqrt(((n_free - 1) * 0.003**2 + 0.03**2) / n_free),
-        "rms_pos_err_y_free_m": np.sqrt(((n_free - 1) * 0.004**2 + 0.04**2) / n_free),
+        "rms_pos_err_n_free_m": np.sqrt(((n_free - 1) * 0.003**2 + 0.03**2) / n_free),
+        "rms_pos_err_t1_free_m": np.sqrt(((n_free - 1) * 0.004**2 + 0.04**2) / n_free),
         "rms_force_err_contact_N": np.sqrt((18 * 0.09 + 1.0 + 0.25) / 20),
         "max_abs_force_err_contact_N": 1.0,
-        "rms_y_err_contact_m": 0.002,
+        "rms_pos_err_t_contact_m": 0.002,
         "peak_contact_force_N": 50.5,
         "contact_time_s": 36 * DT,
         "contact_entries": 2,
@@ -103,6 +103,7 @@ def expected():
         "saturated_fraction": 1 / n_late,
         "max_abs_nn1_N": 0.7,
         "max_abs_nn2_V": 0.2,
+        "mean_abs_F_d_contact_N": 50.0,
     }
 
 
@@ -111,7 +112,28 @@ def test_offline_metrics_on_synthetic_signals():
     for k, v in expected().items():
         assert got[k] == pytest.approx(v, rel=1e-9), k
     assert got["diverged"] is False and got["diverged_at_s"] is None
+    assert got["rms_pos_err_t2_free_m"] is None  # a planar task has one tangential axis
+    assert got["not_regulating"] is False and got["regulation_problems"] == []
     assert metrics.compute(synthetic())["saturated_fraction"] == 0.0  # no limit: never saturated
+
+
+@pytest.mark.parametrize(
+    "change, why",
+    [
+        (dict(rms_force_err_contact_N=51.0), "force error RMS in contact, 51 N, exceeds the desired force, 50 N"),
+        (dict(max_abs_voltage_V=1200.0), "commanded 1.2e+03 V, beyond simulation.voltage_plausible = 1000 V"),
+        (dict(diverged=True, diverged_at_s=0.09), "diverged at t = 0.090 s"),
+    ],
+)
+def test_regulation_problems_say_why(change, why):
+    """The rule of ``not_regulating`` at each boundary: a force error RMS above the desired force, a
+    voltage beyond the plausible one (only without an actuator limit), a divergence."""
+    ok = dict(rms_force_err_contact_N=50.0, mean_abs_F_d_contact_N=50.0, max_abs_voltage_V=1000.0, diverged=False)
+    assert metrics.regulation_problems(ok, 1000.0) == []  # at the boundaries: still regulating (> is the rule)
+    got = metrics.regulation_problems({**ok, **change}, 1000.0)
+    assert len(got) == 1 and why in got[0], got
+    if "max_abs_voltage_V" in change:  # with an actuator limit the voltage is bounded by it, not judged
+        assert metrics.regulation_problems({**ok, **change}, 1000.0, voltage_limit=48.0) == []
 
 
 def _online(sig, limit):

@@ -83,9 +83,11 @@ class Controller(Pytree, ABC):
     """A controller block: from the measured state and the reference, the armature voltages.
 
     :attr:`SIGNALS` names the outputs of ``step`` the engine records beside the common core, with
-    unit and description; they must not reuse a core signal's name."""
+    unit and description; they must not reuse a core signal's name. :attr:`TASK_SIGNALS` says
+    which of them are per task axis (columns ``_n``, ``_t1``, ...) rather than per joint (``_1``, ...)."""
 
     SIGNALS: ClassVar[dict[str, tuple[str, str]]] = {}
+    TASK_SIGNALS: ClassVar[frozenset[str]] = frozenset()
 
     @abstractmethod
     def init(self, n: int) -> Any:
@@ -103,9 +105,11 @@ class Controller(Pytree, ABC):
 
 class Observer(Pytree, ABC):
     """An observer block: from the measured q, the applied u and the measured F_e, the estimate of the
-    joint velocities and currents (:meth:`estimate`)."""
+    joint velocities and currents (:meth:`estimate`). :attr:`SIGNALS` and :attr:`TASK_SIGNALS`
+    as for :class:`Controller`."""
 
     SIGNALS: ClassVar[dict[str, tuple[str, str]]] = {}
+    TASK_SIGNALS: ClassVar[frozenset[str]] = frozenset()
 
     @abstractmethod
     def init(self, q0: Vec) -> Any:

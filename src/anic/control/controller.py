@@ -93,6 +93,7 @@ class ANIC(Controller):
         "nn2": ("V", "controller network 2 output Ŵ2^T φ2"),
         "phi_alpha": ("A/s", "φ_α (Eq. 62)"),
     }
+    TASK_SIGNALS: ClassVar[frozenset[str]] = frozenset({"z1", "nn1"})
 
     def init(self, n: int) -> ControllerState:
         return init(self, n)

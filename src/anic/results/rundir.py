@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from .._version import __version__
-from ..engine import Model, signal_table
+from ..engine import Model, signal_table, task_axis_names, task_signals
 from ..metrics import METRICS
 from ..scenario.resolve import to_toml
 from ..scenario.schema import variant_name
@@ -41,9 +41,13 @@ class RunResult:
         return variant_name(self.config)
 
 
-def columns(sig: dict[str, np.ndarray], table: dict[str, tuple[str, str]]) -> tuple[list[str], np.ndarray, dict[str, dict[str, str]]]:
-    """Flatten signals into table columns ``name`` or ``name_1, name_2, ...`` (``table``: name ->
-    (unit, description), :func:`anic.engine.signal_table`)."""
+def columns(
+    sig: dict[str, np.ndarray], table: dict[str, tuple[str, str]], task: frozenset[str] = frozenset()
+) -> tuple[list[str], np.ndarray, dict[str, dict[str, str]]]:
+    """Flatten signals into table columns: ``name`` for a scalar signal, ``name_n, name_t1, ...``
+    for one in ``task`` (per task axis, :func:`anic.engine.task_axis_names`), ``name_1, name_2, ...``
+    for one per joint (``table``: name -> (unit, description), :func:`anic.engine.signal_table`;
+    ``task``: :func:`anic.engine.task_signals`)."""
     names, cols, meta = [], [], {}
     for name, (unit, doc) in table.items():
         a = sig[name]
@@ -51,12 +55,16 @@ def columns(sig: dict[str, np.ndarray], table: dict[str, tuple[str, str]]) -> tu
             names.append(name)
             cols.append(a)
             meta[name] = {"unit": unit, "description": doc}
+            continue
+        if name in task:
+            suffixes, what = task_axis_names(a.shape[1]), "axis"
         else:
-            for j in range(a.shape[1]):
-                col = f"{name}_{j + 1}"
-                names.append(col)
-                cols.append(a[:, j])
-                meta[col] = {"unit": unit, "description": f"{doc}, component {j + 1}"}
+            suffixes, what = [str(j + 1) for j in range(a.shape[1])], "joint"
+        for j, suffix in enumerate(suffixes):
+            col = f"{name}_{suffix}"
+            names.append(col)
+            cols.append(a[:, j])
+            meta[col] = {"unit": unit, "description": f"{doc}, {what} {suffix}"}
     return names, np.column_stack(cols), meta
 
 
@@ -80,7 +88,7 @@ def write(
         json.dumps({k: {"unit": u, "description": d} for k, (u, d) in METRICS.items()}, indent=2) + "\n"
     )
     (out / "config.toml").write_text(to_toml(result.config, version=__version__))
-    names, table, meta = columns(result.signals, signal_table(result.model))
+    names, table, meta = columns(result.signals, signal_table(result.model), task_signals(result.model))
     np.savetxt(out / "timeseries.csv", table, delimiter=",", header=",".join(names), comments="", fmt="%.10g")
     (out / "signals.json").write_text(json.dumps(meta, indent=2) + "\n")
     arrays: dict[str, Any] = {**result.signals, **{f"weights_{k}": v for k, v in result.weights.items()}}

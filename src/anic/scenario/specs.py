@@ -39,7 +39,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import ConfigError
-from ..metrics import ONLINE_KEYS
+from ..metrics import ONLINE_KEYS, RENAMED
 from .schema import SCHEMA, unknown
 
 __all__ = [
@@ -319,7 +319,7 @@ def parse_weights(terms: Iterable[str]) -> dict[str, float]:
         name, sep, w = str(t).partition("=")
         name = name.strip()
         if not sep or name not in OBJECTIVE_METRICS:
-            hint = difflib.get_close_matches(name, OBJECTIVE_METRICS, n=1)
+            hint = [RENAMED[name]] if name in RENAMED else difflib.get_close_matches(name, OBJECTIVE_METRICS, n=1)
             raise ConfigError(
                 "tune.weights",
                 f"bad term {t!r}: expected METRIC=WEIGHT with METRIC one of metrics.json's"
