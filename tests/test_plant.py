@@ -56,17 +56,17 @@ def _integrate(p, x0, u_scale, h, n):
         x2 = P.rk4_step(p, t, x, u, h, 1)
         a, b = P.power_balance(p, t, x, u), P.power_balance(p, t + h, x2, u)
         work = tuple(0.5 * h * (ai + bi) for ai, bi in zip(a, b))
-        return x2, (P.stored_energy(p, x2), work, p.robot.fk(x2.q)[0] - p.environment.x_e)
+        return x2, (P.stored_energy(p, x2), work, p.robot.fk(x2.q))
 
-    xf, (E, work, pen) = jax.lax.scan(body, x0, jnp.arange(n))
-    return P.stored_energy(p, x0), E, work, pen, xf
+    xf, (E, work, X) = jax.lax.scan(body, x0, jnp.arange(n))
+    return P.stored_energy(p, x0), E, work, X[:, 0] - p.environment.x_e, X, xf
 
 
 N = int(round(T / H))
 
 
 def _run(p, x0, u_scale=1.0, h=H):
-    E0, E, (S, D, C), pen, xf = _integrate(p, x0, _f(u_scale), _f(h), N)
+    E0, E, (S, D, C), pen, X, xf = _integrate(p, x0, _f(u_scale), _f(h), N)
     return dict(
         E0=float(E0),
         E=np.asarray(E),
@@ -75,6 +75,7 @@ def _run(p, x0, u_scale=1.0, h=H):
         C=float(C.sum()),
         throughput=float(np.abs(S).sum() + np.abs(D).sum() + np.abs(C).sum()),
         pen=np.asarray(pen),
+        X=np.asarray(X),
         xf=xf,
     )
 
@@ -260,13 +261,20 @@ def test_wall_force_enters_the_arm_as_minus_jt_fe(plant):
 CONTACT_MODELS = {
     "kelvin_voigt": ({"environment.K_e": 2000.0, "environment.mu": 0.3}, {"environment.B_e": 40.0}),
     "hunt_crossley": ({"environment.K_e": 12649.0, "environment.B_e": 2000.0, "environment.exponent": 1.5, "environment.mu": 0.3}, {}),
+    # a surface that ends (anic.world.contact.Edged) around any model: a wide step, so that the tip crosses it
+    "kelvin_voigt+edge": (
+        {"environment.K_e": 2000.0, "environment.mu": 0.3, "environment.edge_t1": [-1.95], "environment.edge_width": 0.1},
+        {"environment.B_e": 40.0, "environment.edge_t1": [-0.5], "environment.edge_width": 1.0},  # points inside the step
+    ),
 }
 
 
 def test_every_registered_contact_model_is_covered():
     from anic.scenario.registry import ENVIRONMENTS
 
-    assert set(ENVIRONMENTS) <= set(CONTACT_MODELS), "add the new contact model to CONTACT_MODELS: its energy balance must be tested"
+    assert set(ENVIRONMENTS) <= {m.partition("+")[0] for m in CONTACT_MODELS}, (
+        "add the new contact model to CONTACT_MODELS: its energy balance must be tested"
+    )
 
 
 @pytest.mark.parametrize("model", list(CONTACT_MODELS))
@@ -276,10 +284,13 @@ def test_every_contact_model_is_passive_and_closes_the_energy_balance(case1_shor
     dissipation is never negative (a passive contact); pointwise, dE/dt along the plant's rhs is the
     power balance (so the energy and the force of the model are consistent)."""
     run_keys, point_keys = CONTACT_MODELS[model]
-    cfg = {**case1_short_cfg, "environment.model": model, **run_keys, "environment.x_e": 0.0}
+    cfg = {**case1_short_cfg, "environment.model": model.partition("+")[0], **run_keys, "environment.x_e": 0.0}
     p = build(anic_resolve(cfg)).plant
     r = _run(p, _x0())
     assert r["pen"].max() > 0.01 and (r["pen"] > 0).mean() > 0.01
+    if "edge" in model:  # the tip presses inside the step, where the edge's own force acts
+        ys = r["X"][:, 1]
+        assert ((ys > -1.95) & (ys < -1.85) & (r["pen"] > 0)).mean() > 0.01
     dE = r["E"][-1] - r["E0"]
     assert abs(dE - (r["S"] - r["D"] + r["C"])) < BALANCE_RTOL * r["throughput"]
     rng = np.random.default_rng(3)
@@ -294,7 +305,7 @@ def test_every_contact_model_is_passive_and_closes_the_energy_balance(case1_shor
         return dEdt, sup - dis + conv, env.dissipation(X, dX), env.force(X, dX)
 
     for _ in range(30):
-        q = jnp.asarray([rng.uniform(-0.6, 0.6), rng.uniform(0.3, 1.2)])  # x = cos q1 + cos(q1 + q2) > 0: in contact
+        q = jnp.asarray([rng.uniform(-0.6, 0.6), rng.uniform(0.3, 1.2)])  # x = cos q1 + cos(q1 + q2) > 0: in contact (y in -1.2..1.2)
         x = P.PlantState(q, jnp.asarray(rng.normal(0, 1.5, 2)), jnp.asarray(rng.normal(0, 2, 2)))
         a, b, diss, F = check(p, x, jnp.asarray(rng.normal(0, 10, 2)))
         assert float(a) == pytest.approx(float(b), rel=1e-9, abs=1e-9)

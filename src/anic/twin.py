@@ -56,6 +56,7 @@ from .metrics import compute
 from .realtime import RealtimeController
 from .scenario.build import build as build_model
 from .scenario.resolve import resolve
+from .world.contact import KelvinVoigt
 from .world.robots.planar2 import Planar2
 
 TIP_RADIUS_M = 0.01
@@ -294,6 +295,14 @@ class MujocoArm:
                 "robot.urdf" if self.config["robot.urdf"] else "environment.normal",
                 "the MuJoCo twin (anic.twin) models the paper's two-link planar arm with the wall along x only; "
                 "use it with such a scenario",
+            )
+        env = self.plant.environment
+        if contact.calibrated and (type(env) is not KelvinVoigt or float(env.mu) != 0.0):
+            raise ConfigError(
+                "environment.model" if type(env) is not KelvinVoigt else "environment.mu",
+                f"the twin's calibrated wall is MuJoCo's spring-damper matched to a frictionless Kelvin-Voigt wall (K_e, B_e); "
+                f"this scenario's is {type(env).__name__}{' with surface friction' if type(env) is KelvinVoigt else ''}: "
+                "pass TwinContact(solref=..., solimp=..., friction=...) for MuJoCo's own contact instead",
             )
         cfg = self.config
         self.dt = float(cfg["simulation.dt"])

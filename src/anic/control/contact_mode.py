@@ -1,4 +1,4 @@
-"""What the controller knows of the wall and when it regards an axis as in contact (Eq. 43, D13, D25).
+"""What the controller knows of the wall and when it regards an axis as in contact (Eq. 43, D13, D25, D29).
 
 The loop works in the wall's frame: the first task axis is the wall's normal (into the wall), the
 others lie along its surface, so only the first axis is ever constrained (Sec. 5.1, Step 3).
@@ -11,7 +11,7 @@ import jax.numpy as jnp
 from .._pytree import Pytree, pytree
 from .._types import Scalar, TaskVec
 
-__all__ = ["WallModel", "constrained_axes", "update_mode"]
+__all__ = ["WallModel", "constrained_axes", "update_mode", "update_mode_measured"]
 
 
 @pytree
@@ -59,3 +59,33 @@ def update_mode(contact, F_e, X_r, wall: WallModel, X=None, dX_r=None, F_d=None)
     new = jnp.where(contact > 0.5, 1.0 - leave, enter)
     entered = new * (1.0 - contact)
     return new, entered
+
+
+def update_mode_measured(contact, F_e, X_r, X, dX_r, low_time, F_on, F_off, t_lost, dt):
+    """The contact mode from what the arm measures (D29, ``fixes.force_mode_rule``; replaces the rule
+    of :func:`update_mode`, which needs the wall's position).
+
+    Along the normal, with the measured force F_n = F_e[0] [N], the reference x_r, ẋ_r and the arm's x:
+
+        withdraws = ẋ_r < 0 and x_r < x            (the reference moves back out, behind the arm)
+        enter     = F_n >= F_on and not withdraws   (whatever the reference does otherwise)
+        lost      = F_n < F_off for at least t_lost seconds   (F_off < F_on: hysteresis)
+        leave     = withdraws or lost
+
+    ``low_time`` [s] is how long F_n has been below F_off. No wall position is used: a wall nearer or
+    farther than told, or a table higher than modelled, is entered when it is touched. Returns
+    ``(contact, entered, lost_exit, low_time)``: 0/1 float arrays per axis (``lost_exit`` is 1 on the
+    normal at a sample that leaves because the force was lost) and the new ``low_time``.
+    """
+    axes = constrained_axes(X_r)
+    withdraws = (dX_r[0] < 0) & (X_r[0] < X[0])
+    low = F_e[0] < F_off
+    low_time = jnp.where(low, low_time + dt, 0.0)
+    lost = low & (low_time >= t_lost - 1e-12)
+    enter = (F_e[0] >= F_on) & ~withdraws
+    in_c = contact[0] > 0.5
+    now = jnp.where(in_c, ~(withdraws | lost), enter)
+    new = axes * jnp.where(now, 1.0, 0.0)
+    entered = new * (1.0 - contact)
+    lost_exit = axes * jnp.where(in_c & lost & ~withdraws, 1.0, 0.0)
+    return new, entered, lost_exit, low_time

@@ -44,7 +44,7 @@ from .._pytree import Pytree, pytree, static
 from .._types import Scalar, TaskVec, Vec, Weights
 from ..world.robots.base import RobotModel, inv, norm, task_error
 from .blocks import ControlInputs, Controller
-from .contact_mode import WallModel, constrained_axes, update_mode
+from .contact_mode import WallModel, constrained_axes, update_mode, update_mode_measured
 from .rbf import RBF, features, output
 
 
@@ -74,7 +74,22 @@ class ANIC(Controller):
     tau_velocity: Scalar  # [s]
     net1: RBF
     net2: RBF
-    wall: WallModel  # the controller's knowledge of the wall: its position x_e and the nominal stiffness K_e
+    wall: WallModel  # what the controller is told of the wall: its nominal position x_e and stiffness K_e (never the actual ones)
+    # --- the normal force loop of fixes.robust_force_loop (D28, module docstring) ---------------------------------
+    force_gain: Scalar = 1.8  # G: the proportional force gain; P_f = G - c is the net gain of the force error in α [N/N]
+    force_feedthrough: Scalar = 1.0  # c: share of the measured F_e fed forward in α along the normal (1 - c: of F_ref) [-]
+    damping_ratio: Scalar = 0.45  # ζ_c of the arm-on-wall mode, which schedules K_n (D28b); 0: K_n = K_contact [-]
+    damping_credit: Scalar = 0.5  # β: share of the wall's own estimated damping credited against K_n [-]
+    K_contact: Scalar = 10.0  # lower bound of K_n (the fixed K_n if ζ_c = 0) [N s/m]
+    integral_ratio: Scalar = 0.3  # κ: share of the force integral's Routh bound (D28c); 0: k_f = contact_integral [-]
+    contact_integral: Scalar = 10.0  # k_f when κ = 0 [1/s]
+    force_rate_ff: Scalar = 1.0  # share of the wall's admittance velocity Ḟ_d / K̂_e fed forward in ẑ1,n [-]
+    tau_force_ramp: Scalar = 0.1  # decay time of the force-reference offset after an entry (D7's τ_F under D28) [s]
+    # --- the mode rule of fixes.force_mode_rule (D29) --------------------------------------------------------------
+    F_on: Scalar = 5.0  # enter contact at a measured normal force >= F_on [N]
+    F_off: Scalar = 1.0  # the force is lost below F_off [N] ...
+    t_lost: Scalar = 0.1  # ... for this long [s]
+    v_search: Scalar = 0.05  # speed of the guarded approach while the force is lost, and of the cap after a loss [m/s]
     w2_sign: bool = static(default=True)
     coupling_term: bool = static(default=True)
     ref_velocity_contact: bool = static(default=True)
@@ -82,6 +97,8 @@ class ANIC(Controller):
     boundary_layer: bool = static(default=True)
     bumpless_switch: bool = static(default=True)
     stiffness_adaptation: bool = static(default=True)
+    robust_force_loop: bool = static(default=True)
+    force_mode_rule: bool = static(default=True)
     learn: bool = static(default=True)
     robust: bool = static(default=True)
 
@@ -123,13 +140,55 @@ class ControllerState(Pytree):
     f_int: TaskVec  # integral of the force error since the latest entry (N s)
     X_prev: TaskVec  # the measured task position at the previous sample [m]
     v_corr: TaskVec  # low-passed (finite-difference velocity - Jx̂2) along constrained axes in contact [m/s]
+    low_time: Scalar  # how long the normal force has been below F_off (fixes.force_mode_rule) [s]
+    x_cap: Scalar  # cap on the normal reference after a lost contact, NO_CAP when none (fixes.force_mode_rule) [m]
+    x_s: Scalar  # the touch point: normal position at the latest sample with F_e < F_off (fixes.robust_force_loop) [m]
+    F_s: Scalar  # the normal force measured there [N]
+    F_d_prev: Scalar  # the normal F_d at the previous sample [N]
+    wall_stats: Vec  # running means <Δx²>, <Δx v>, <v²>, <Δx ΔF>, <v ΔF> along the normal (fixes.robust_force_loop)
+
+
+#: x_cap when no cap is active (a finite sentinel: the engine treats a non-finite state as divergence) [m]
+NO_CAP = 1.0e30
+
+#: the touch-point stiffness estimate is held above this share of K_e,nom (D28a: a damped wall the arm
+#: leaves pushes less than at the touch point, and the fit would go to 0 or below) [-]
+K_HAT_FLOOR = 0.05
+
+#: the penetration from the touch point is floored at this (an encoder step at the tip) in the fit (D28a) [m]
+PEN_MIN = 1.0e-4
+
+#: prior weight of B = 0 in the wall's fit, as a squared velocity (1 mm/s) [m²/s²] (D28a)
+B_PRIOR = 1.0e-6
 
 
 def init(p: ANIC, n: int) -> ControllerState:
     """The state at the first sample: weights 0 (Table 1), free-space mode, no history."""
     nodes = p.net1.centers.shape[0]
     z = jnp.zeros(n)
-    return ControllerState(jnp.zeros((nodes, n)), jnp.zeros((nodes, n)), z, z, z, z, jnp.zeros(()), z, z, z, z, z, z, z)
+    s0 = jnp.zeros(())
+    return ControllerState(
+        jnp.zeros((nodes, n)),
+        jnp.zeros((nodes, n)),
+        z,
+        z,
+        z,
+        z,
+        s0,
+        z,
+        z,
+        z,
+        z,
+        z,
+        z,
+        z,
+        s0,
+        jnp.full((), NO_CAP),
+        s0,
+        s0,
+        s0,
+        jnp.zeros(5),
+    )
 
 
 #: prior weight of the nominal stiffness in the estimate, as a squared penetration [m^2]
@@ -157,14 +216,28 @@ def step(p: ANIC, s: ControllerState, X_r, dX_r, F_d, q, x2h, x3h, F_e, dt):
     Jinv = inv(J)
     dXh = J @ x2h
 
-    if p.stiffness_adaptation:
+    low_time, x_cap = s.low_time, s.x_cap
+    if p.force_mode_rule:  # D29: the mode from the measured force; after a loss the normal reference is capped
+        X_r, dX_r, x_cap = _capped_reference(p, s, X_r, dX_r, dt)
+        contact, entered, lost, low_time = update_mode_measured(s.contact, F_e, X_r, X, dX_r, s.low_time, p.F_on, p.F_off, p.t_lost, dt)
+        # a loss caps the normal reference where the arm is, from this sample on (the exit error is ~0)
+        capped = (lost > 0.5) & (X_r >= X)  # lost is 1 only on the normal
+        x_cap = jnp.where(lost[0] > 0.5, X[0], x_cap)
+        X_r = jnp.where(capped, X, X_r)
+        dX_r = jnp.where(capped, p.v_search, dX_r)
+    elif p.stiffness_adaptation:
+        contact, entered = update_mode(s.contact, F_e, X_r, p.wall, X, dX_r, F_d)
+    else:
+        contact, entered = update_mode(s.contact, F_e, X_r, p.wall)
+    if p.robust_force_loop:  # D28: the wall from its touch point, not from x_e
+        K_w, B_w = wall_estimate(p, s)
+        K_hat, scale = jnp.full_like(F_d, K_w), jnp.ones_like(F_d)
+    elif p.stiffness_adaptation:
         K_hat = stiffness_estimate(p, s)
         scale = jnp.minimum(p.wall.K_e / K_hat, 1.0)  # only ever lowered: a softer wall keeps Λ_x
-        contact, entered = update_mode(s.contact, F_e, X_r, p.wall, X, dX_r, F_d)
     else:
         K_hat = jnp.full_like(F_d, p.wall.K_e)
         scale = jnp.ones_like(F_d)
-        contact, entered = update_mode(s.contact, F_e, X_r, p.wall)
     if p.force_ramp:
         offset = jnp.where(entered > 0.5, F_e - F_d, s.f_offset)
     else:
@@ -179,19 +252,26 @@ def step(p: ANIC, s: ControllerState, X_r, dX_r, F_d, q, x2h, x3h, F_e, dt):
     else:
         blend = x_off = jnp.zeros_like(E)
     E_star = jnp.where(in_c, F_ref - F_e, E - x_off)
-    f_int = jnp.where(in_c & (entered < 0.5), s.f_int + dt * (F_ref - F_e), 0.0) if p.stiffness_adaptation else s.f_int
-    Lam = jnp.where(in_c, p.Lambda_contact * scale, p.Lambda_free)
     dX_ref = jnp.where(in_c, blend * dX_r, (1.0 - blend) * dX_r) if p.ref_velocity_contact else dX_r
-    if p.stiffness_adaptation:
+    if p.stiffness_adaptation or p.robust_force_loop:
         dXc, v_corr = _contact_velocity(p, s, X, dXh, in_c, dt)
     else:
         dXc, v_corr = dXh, s.v_corr
-    z1 = (dX_ref - dXc) + Lam * (E_star + jnp.where(in_c, p.force_integral * f_int, 0.0))
+    if p.robust_force_loop:
+        K1, z1, F_fed, f_int = _force_loop(p, s, q, E_star, F_ref, F_d, F_e, dX_ref, dXc, K_w, B_w, in_c, entered, dt)
+        z1_robust = jnp.where(
+            in_c, 0.0, z1
+        )  # the robust term acts along the free directions only (the normal is the only constrained axis)
+    else:
+        f_int = jnp.where(in_c & (entered < 0.5), s.f_int + dt * (F_ref - F_e), 0.0) if p.stiffness_adaptation else s.f_int
+        Lam = jnp.where(in_c, p.Lambda_contact * scale, p.Lambda_free)
+        z1 = (dX_ref - dXc) + Lam * (E_star + jnp.where(in_c, p.force_integral * f_int, 0.0))
+        K1, F_fed, z1_robust = p.K_c1, F_e, z1
 
     phi1 = features(p.net1, jnp.concatenate([X, dXh, E_star]))
     nn1 = output(s.W1, phi1)
-    u_c1 = robust_term(p.rho_c1, z1, p.eps1, p.boundary_layer) if p.robust else jnp.zeros_like(z1)
-    s_val = p.K_c1 * z1 + nn1 + F_e
+    u_c1 = robust_term(p.rho_c1, z1_robust, p.eps1, p.boundary_layer) if p.robust else jnp.zeros_like(z1)
+    s_val = K1 * z1 + nn1 + F_fed
     alpha = (J.T @ (s_val + u_c1)) / p.K_T
     ds = jnp.where(s.started > 0.5, s.ds + (dt / p.tau_phi) * ((s_val - s.s_prev) / dt - s.ds), 0.0)
     phi_alpha = (J.T @ ds) / p.K_T
@@ -213,12 +293,19 @@ def step(p: ANIC, s: ControllerState, X_r, dX_r, F_d, q, x2h, x3h, F_e, dt):
         dW1 = jnp.zeros_like(s.W1)
         dW2 = jnp.zeros_like(s.W2)
 
-    k_num, k_den = _stiffness_update(p, s, X, F_e, dt)
+    if p.robust_force_loop:
+        k_num, k_den = s.k_num, s.k_den
+        x_s, F_s = _touch_point(p, s, X, F_e)
+        stats = _wall_stats_update(p, s, X, dXc, F_e, in_c, dt)
+        tau_F = p.tau_force_ramp
+    else:
+        k_num, k_den = _stiffness_update(p, s, X, F_e, dt)
+        x_s, F_s, stats, tau_F = s.x_s, s.F_s, s.wall_stats, p.tau_force
     new = ControllerState(
         s.W1 + dt * dW1,
         s.W2 + dt * dW2,
         contact,
-        offset * jnp.exp(-dt / p.tau_force),
+        offset * jnp.exp(-dt / tau_F),
         s_val,
         ds,
         jnp.ones(()),
@@ -229,6 +316,12 @@ def step(p: ANIC, s: ControllerState, X_r, dX_r, F_d, q, x2h, x3h, F_e, dt):
         f_int,
         X,
         v_corr,
+        low_time,
+        x_cap,
+        x_s,
+        F_s,
+        F_d[0],
+        stats,
     )
     out = dict(
         z1=z1,
@@ -245,6 +338,81 @@ def step(p: ANIC, s: ControllerState, X_r, dX_r, F_d, q, x2h, x3h, F_e, dt):
         u_c2=u_c2,
     )
     return new, u, out
+
+
+def _force_loop(p: ANIC, s: ControllerState, q, E_star, F_ref, F_d, F_e, dX_ref, dXc, K_w, B_w, in_c, entered, dt):
+    """D28 along the wall normal in contact (module docstring): ``(K1, ẑ1, fed force, I)`` with K1 = K_c1
+    but K_n on the normal, ẑ1 the sliding variable with the normal force law (D28d), the fed force
+    c F_e + (1 - c) F_ref on the normal (F_e elsewhere, D28e) and I the force integral [N] (D28c). Off
+    the normal, or free: Eq. (44) with Λ."""
+    nc = in_c & (constrained_axes(F_e) > 0.5)
+    m_n = normal_mass(p.robot, q)
+    gain = 1.0 + p.force_gain - p.force_feedthrough  # 1 + P_f: per K_e and B_e, the stiffness and damping the loop closes over
+    K_sched = jnp.clip(2.0 * p.damping_ratio * jnp.sqrt(gain * K_w * m_n) - p.damping_credit * gain * B_w, p.K_contact, p.K_c1[0])
+    K_n = jnp.where(p.damping_ratio > 0, K_sched, p.K_contact)
+    Gk = jnp.where(p.integral_ratio > 0, p.integral_ratio * K_n * gain / m_n, p.force_gain * p.contact_integral)
+    e_f = F_ref - F_e
+    w_f = jnp.clip(F_e / p.F_on, 0.0, 1.0)  # 1 while pressing at least F_on, 0 without force
+    # the integral in newtons, I = ∫ G k_f w_f e_f dt: bumpless when the schedule moves K_n, held without force
+    I = jnp.where(nc & (entered < 0.5), s.f_int + dt * Gk * w_f * e_f, 0.0)
+    dF_d = jnp.where(s.started > 0.5, (F_d[0] - s.F_d_prev) / dt, 0.0)
+    force_law = dX_ref + p.force_rate_ff * dF_d / K_w - dXc + (p.force_gain * e_f + I) / K_n
+    guard = p.v_search - dXc  # a guarded approach while the force is below F_on (a bounce, a gap, the void)
+    z1 = jnp.where(nc, w_f * force_law + (1.0 - w_f) * guard, (dX_ref - dXc) + jnp.where(in_c, p.Lambda_contact, p.Lambda_free) * E_star)
+    K1 = jnp.where(nc, K_n, p.K_c1)
+    F_fed = jnp.where(nc, p.force_feedthrough * F_e + (1.0 - p.force_feedthrough) * F_ref, F_e)
+    return K1, z1, F_fed, I
+
+
+def _capped_reference(p: ANIC, s: ControllerState, X_r, dX_r, dt):
+    """After the contact force was lost while the reference is still past the wall (D29), the normal
+    reference is x_ref = min(x_r, x_cap), x_cap starting where the arm lost the force and moving in
+    at ``v_search`` (a guarded approach: the arm neither chases a reference into the void nor stops
+    searching for a wall that comes back); the cap is dropped once x_r is behind it. Returns
+    ``(X_ref, Ẋ_ref, new cap)``."""
+    cap = s.x_cap + p.v_search * dt
+    active = (constrained_axes(X_r) > 0.5) & (X_r > cap)
+    return jnp.where(active, cap, X_r), jnp.where(active, p.v_search, dX_r), jnp.where(active[0], cap, NO_CAP)
+
+
+def normal_mass(robot: RobotModel, q) -> Scalar:
+    """m_n = 1 / (J M0⁻¹ Jᵀ)_nn: the nominal arm's apparent mass along the wall normal (the first task axis) [kg]."""
+    j = robot.jacobian(q)[0]
+    return 1.0 / jnp.sum(j[:, None] * inv(robot.mass(q)) * j[None, :])  # elementwise and a sum: fused, no dot kernels
+
+
+def _touch_point(p: ANIC, s: ControllerState, X, F_e):
+    """The touch point of the wall (D28a): the normal position and force at the latest sample whose
+    measured normal force was below F_off, where the arm last touched the surface before pressing;
+    held while it presses. ``(x_s, F_s)``."""
+    free = F_e[0] < p.F_off
+    return jnp.where(free, X[0], s.x_s), jnp.where(free, F_e[0], s.F_s)
+
+
+def wall_estimate(p: ANIC, s: ControllerState):
+    """D28a: ``(K̂_e [N/m], B̂_e [N s/m])`` along the normal from the least-squares fit ΔF = K Δx + B v
+    over the running means of :func:`_wall_stats_update`, with weak priors K_e,nom (weight K_PRIOR m²)
+    and 0 (weight B_PRIOR m²/s²); K̂_e >= K_HAT_FLOOR K_e,nom, B̂_e >= 0."""
+    xx, xv, vv, xF, vF = (s.wall_stats[i] for i in range(5))
+    K0 = p.wall.K_e
+    a11, a12, a22 = xx + K_PRIOR, xv, vv + B_PRIOR
+    b1, b2 = xF + K_PRIOR * K0, vF
+    det = a11 * a22 - a12 * a12
+    K = (a22 * b1 - a12 * b2) / det
+    B = (a11 * b2 - a12 * b1) / det
+    return jnp.maximum(K, K_HAT_FLOOR * K0), jnp.maximum(B, 0.0)
+
+
+def _wall_stats_update(p: ANIC, s: ControllerState, X, v, F_e, in_c, dt):
+    """Running means (τ_K) of Δx², Δx v, v², Δx ΔF, v ΔF along the normal, with Δx = x − x_s floored at
+    PEN_MIN (pressing at or behind the touch point is a rigid contact), ΔF = F_e − F_s from the touch
+    point and v the velocity ẑ1 uses, while in contact and pressing (F_e >= F_off); held otherwise."""
+    dx = jnp.maximum(X[0] - s.x_s, PEN_MIN)
+    dF = F_e[0] - s.F_s
+    vn = v[0]
+    on = in_c[0] & (F_e[0] >= p.F_off)
+    new = jnp.stack([dx * dx, dx * vn, vn * vn, dx * dF, vn * dF])
+    return jnp.where(on, s.wall_stats + (dt / p.tau_stiffness) * (new - s.wall_stats), s.wall_stats)
 
 
 def _stiffness_update(p: ANIC, s: ControllerState, X, F_e, dt):

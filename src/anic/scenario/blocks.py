@@ -21,10 +21,10 @@ from typing import Any
 
 import jax.numpy as jnp
 
-from ..control.baselines import HighGainObserver, HybridPI, ImpedanceCT
+from ..control.baselines import ForcePI, HighGainObserver, HybridPI, ImpedanceCT
 from ..control.controller import ANIC
 from ..control.observer import NAO
-from ..world.contact import Environment, HuntCrossley, KelvinVoigt
+from ..world.contact import Edged, Environment, HuntCrossley, KelvinVoigt
 from .parts import Nominal, arr, layer, rbf
 from .registry import CONTROLLERS, ENVIRONMENTS, OBSERVERS, ControllerEntry, EnvironmentEntry, Keys, ObserverEntry
 from .schema import FIXES, Field, _pos
@@ -51,6 +51,15 @@ _ANIC_KEYS = (
     "tau_stiffness",
     "force_integral",
     "tau_velocity",
+    "force_gain",
+    "force_feedthrough",
+    "damping_ratio",
+    "damping_credit",
+    "K_contact",
+    "integral_ratio",
+    "contact_integral",
+    "force_rate_ff",
+    "tau_force_ramp",
 )
 
 
@@ -70,6 +79,10 @@ def _anic(nom: Nominal, keys: Keys, *, controller_learn: bool = True, robust: bo
         net1=rbf(keys, 3 * n),
         net2=rbf(keys, 6 * n),
         wall=nom.wall,
+        F_on=arr(keys["controller.contact_force_on"]),
+        F_off=arr(keys["controller.contact_force_off"]),
+        t_lost=arr(keys["controller.contact_lost_time"]),
+        v_search=arr(keys["controller.search_speed"]),
         w2_sign=_fix(keys, "w2_sign"),
         coupling_term=_fix(keys, "coupling_term"),
         ref_velocity_contact=_fix(keys, "ref_velocity_contact"),
@@ -77,6 +90,8 @@ def _anic(nom: Nominal, keys: Keys, *, controller_learn: bool = True, robust: bo
         boundary_layer=_fix(keys, "boundary_layer"),
         bumpless_switch=_fix(keys, "bumpless_switch"),
         stiffness_adaptation=_fix(keys, "stiffness_adaptation"),
+        robust_force_loop=_fix(keys, "robust_force_loop"),
+        force_mode_rule=_fix(keys, "force_mode_rule"),
         learn=controller_learn,
         robust=robust,
     )
@@ -118,6 +133,7 @@ _ANIC_TUNE = (
 )
 _NAO_TUNE = ("observer.gains*=[0.3, 3]", "observer.k_W*=[0.1, 10]")
 _HGO_TUNE = ("baselines.hgo_pole=[15, 400]",)
+_BASELINE_TUNE_FREE = ("baselines.pole=[2, 60]", "baselines.current_bandwidth=[50, 2000]", *_HGO_TUNE)
 _BASELINE_TUNE = ("baselines.pole=[2, 60]", "baselines.force_pole=[3, 60]", "baselines.current_bandwidth=[50, 2000]", *_HGO_TUNE)
 
 OBSERVERS.register(ObserverEntry(name="nao", doc="the neuro-adaptive observer (Eqs. 25-34)", make=_nao, reads=_NAO_READS, tune=_NAO_TUNE))
@@ -171,7 +187,24 @@ def _hybrid_pi(nom: Nominal, keys: Keys) -> HybridPI:
     )
 
 
+def _force_pi(nom: Nominal, keys: Keys) -> ForcePI:
+    return ForcePI.design(
+        nom.robot,
+        nom.motor,
+        pole=free_pole(keys),
+        K_e=nom.wall.K_e,
+        lambda_ref=arr(keys["baselines.lambda_ref"]),
+        hgo_pole=arr(keys["baselines.hgo_pole"]),
+        current_bandwidth=keys["baselines.current_bandwidth"],
+        tau_force=arr(keys["controller.tau_force"]),
+        F_on=arr(keys["controller.contact_force_on"]),
+        F_off=arr(keys["controller.contact_force_off"]),
+        t_lost=arr(keys["controller.contact_lost_time"]),
+    )
+
+
 _BASELINE_READS = ("baselines.", "controller.Lambda_free", "controller.tau_force", "initial.q")
+_FORCE_PI_READS = (*_BASELINE_READS, "controller.contact_force_on", "controller.contact_force_off", "controller.contact_lost_time")
 
 OBSERVERS.register(
     ObserverEntry(
@@ -212,6 +245,17 @@ CONTROLLERS.register(
         observer="hgo",
         measured_current=True,
         tune=_BASELINE_TUNE + ("baselines.lambda_ref=[0.2, 20]",),
+    )
+)
+CONTROLLERS.register(
+    ControllerEntry(
+        name="force_pi",
+        doc="explicit force control: PI on the force error with F_d feed-forward, computed torque along the surface, PI current loop, HGO velocity",
+        make=_force_pi,
+        reads=_FORCE_PI_READS,
+        observer="hgo",
+        measured_current=True,
+        tune=_BASELINE_TUNE_FREE + ("baselines.lambda_ref=[0.2, 20]",),
     )
 )
 
@@ -264,9 +308,13 @@ ENVIRONMENTS.register(
 
 
 def environment(cfg: Any) -> Environment:
-    """The actual environment block of a resolved scenario (``environment.model``)."""
+    """The actual environment block of a resolved scenario (``environment.model``), cut off where the
+    surface ends when ``environment.edge_t1`` is set (:class:`~anic.world.contact.Edged`)."""
     entry = ENVIRONMENTS[cfg["environment.model"]]
-    return entry.make(Keys(cfg, entry.reads, f"environment model {entry.name!r}"))
+    env = entry.make(Keys(cfg, entry.reads, f"environment model {entry.name!r}"))
+    if cfg["environment.edge_t1"]:
+        env = Edged(env, arr(cfg["environment.edge_t1"][0]), arr(cfg["environment.edge_width"]))
+    return env
 
 
 def controller(cfg: Any, nom: Nominal, **ablation):

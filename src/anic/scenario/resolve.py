@@ -204,6 +204,10 @@ def _check_sizes_per_joint(cfg: dict[str, Any]) -> None:
         )
     pose = is_pose(cfg)
     nd = 3 if pose else n  # the wall's normal and a circle's centre live in position coordinates
+    if cfg["environment.edge_t1"] and nd < 2:
+        raise ConfigError(
+            "environment.edge_t1", f"a surface that ends along t1 needs a task with a tangent; this one has {d} coordinate(s)"
+        )
     for key, f in SCHEMA.items():
         if f.per_joint and len(cfg[key]) != n and _PATH_OF.get(key, cfg["reference.path"]) == cfg["reference.path"]:
             raise ConfigError(key, f"must have {n} numbers, one per joint of {arm}, got {len(cfg[key])}: {cfg[key]!r}")

@@ -135,6 +135,8 @@ FIXES: dict[str, str] = {
     "boundary_layer": "robust terms z/max(|z|, eps) instead of z/|z| (Eqs. 55, 70)",
     "stiffness_adaptation": "in contact the gain Lambda_x is lowered by an online wall-stiffness estimate, the force error is integrated, the velocity estimate is corrected toward the measured position, and the mode follows the arm (D25)",
     "bumpless_switch": "at a contact entry or exit the reference velocity of the mode left fades out over controller.tau_switch, and at an exit so does the position error (Eq. 43)",
+    "robust_force_loop": "in contact along the wall normal a bounded proportional force gain (controller.force_gain), a damping K_n scheduled on a wall fit from the touch point (controller.damping_ratio), a force integral in newtons (controller.integral_ratio), the force-rate feed-forward and a guarded approach when the force is lost; no wall position used (D28)",
+    "force_mode_rule": "the contact mode from the measured force: entered at controller.contact_force_on whatever the reference does (unless it withdraws), left when the reference withdraws or the force stays below controller.contact_force_off for controller.contact_lost_time; after a loss the normal reference is capped and creeps in at controller.search_speed (D29)",
 }
 
 #: Table 1's observer network settings (the 0.2 default before D23), kept by ``--variant as_printed``
@@ -231,6 +233,14 @@ SCHEMA: dict[str, Field] = {
         _nonneg,
     ),
     "environment.v_smooth": Field(0.01, "m/s", "sign(v_t) of the surface friction is simulated as tanh(|v_t| / v_smooth)", _pos),
+    "environment.edge_t1": Field(
+        [],
+        "m",
+        "a surface that ends: it exists for t1 >= this (t1 the first tangent of the wall's frame, the paper's y), reached over "
+        "environment.edge_width (anic.world.contact.Edged); empty: it does not end",
+        lambda v: None if len(v) <= 1 else "must be empty or one number",
+    ),
+    "environment.edge_width": Field(0.005, "m", "width of the smooth step at the surface's end (environment.edge_t1)", _pos),
     # --- reference --------------------------------------------------------------------
     "reference.path": Field(
         "circle",
@@ -297,7 +307,7 @@ SCHEMA: dict[str, Field] = {
         "anic",
         "-",
         "the closed loop that run, montecarlo and tune build: the NAO + ANIC (anic) or a baseline of anic compare "
-        "(anic_hgo, impedance_ct, hybrid_pi; their gains: the baselines.* keys); any registered controller "
+        "(anic_hgo, impedance_ct, hybrid_pi, force_pi; their gains: the baselines.* keys); any registered controller "
         "(anic.scenario.registry.CONTROLLERS)",
         None,
         CONTROLLERS.names,
@@ -342,7 +352,65 @@ SCHEMA: dict[str, Field] = {
         "environment.x_e as written (before any Monte Carlo draw)",
         None,
     ),
-    "controller.tau_stiffness": Field(0.05, "s", "averaging time of the wall-stiffness estimate (fixes.stiffness_adaptation, D25)", _pos),
+    "controller.tau_stiffness": Field(
+        0.05,
+        "s",
+        "averaging time of the wall-stiffness estimate (fixes.stiffness_adaptation, D25) and of the touch-point wall fit (D28)",
+        _pos,
+    ),
+    "controller.force_gain": Field(
+        1.8,
+        "N/N",
+        "fixes.robust_force_loop: G, the proportional force gain along the normal; P_f = G - force_feedthrough is the net one (D28)",
+        _nonneg,
+    ),
+    "controller.force_feedthrough": Field(
+        1.0,
+        "-",
+        "fixes.robust_force_loop: share c of the measured normal force fed forward in alpha (1 - c: of F_ref; the paper's 1, Eq. 50)",
+        lambda v: None if 0.0 <= v <= 1.0 else "must be in [0, 1]",
+    ),
+    "controller.damping_ratio": Field(
+        0.45,
+        "-",
+        "fixes.robust_force_loop: damping ratio of the arm-on-wall mode, K_n = clip(2 zeta sqrt((1 + P_f) K_e_hat m_n) - beta (1 + P_f) B_e_hat, K_contact, K_c1) (D28b); 0: K_n = K_contact",
+        _nonneg,
+    ),
+    "controller.damping_credit": Field(
+        0.5, "-", "fixes.robust_force_loop: share beta of the wall's own estimated damping credited against K_n (D28b)", _nonneg
+    ),
+    "controller.K_contact": Field(
+        10.0, "N s/m", "fixes.robust_force_loop: the lower bound of K_n, the normal damping in contact (D28b)", _pos
+    ),
+    "controller.integral_ratio": Field(
+        0.3,
+        "-",
+        "fixes.robust_force_loop: the force integral's gain as this share of its Routh bound, G k_f = kappa K_n (1 + P_f) / m_n (D28c); 0: k_f = contact_integral",
+        _nonneg,
+    ),
+    "controller.contact_integral": Field(10.0, "1/s", "fixes.robust_force_loop: k_f when controller.integral_ratio = 0", _nonneg),
+    "controller.force_rate_ff": Field(
+        1.0,
+        "-",
+        "fixes.robust_force_loop: share of dF_d/dt / K_e_hat fed forward as the normal reference velocity in contact (D28d)",
+        _nonneg,
+    ),
+    "controller.tau_force_ramp": Field(
+        0.1, "s", "fixes.robust_force_loop: decay time of the force-reference offset after an entry (controller.tau_force otherwise)", _pos
+    ),
+    "controller.contact_force_on": Field(
+        5.0, "N", "fixes.force_mode_rule: contact is entered at a measured normal force >= this (D29)", _pos
+    ),
+    "controller.contact_force_off": Field(
+        1.0, "N", "fixes.force_mode_rule: contact is lost when the measured normal force stays below this ... (D29)", _nonneg
+    ),
+    "controller.contact_lost_time": Field(0.1, "s", "fixes.force_mode_rule: ... for this long (D29)", _nonneg),
+    "controller.search_speed": Field(
+        0.05,
+        "m/s",
+        "fixes.force_mode_rule and robust_force_loop: speed of the guarded approach while the force is lost, and of the normal reference's cap after a loss (D29)",
+        _nonneg,
+    ),
     "controller.force_integral": Field(
         20.0,
         "1/s",

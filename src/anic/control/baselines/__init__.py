@@ -1,9 +1,9 @@
-"""Baselines a practitioner would use instead of the ANIC: a high-gain observer and two
+"""Baselines a practitioner would use instead of the ANIC: a high-gain observer and three
 model-based force/position controllers with an inner PI current loop.
 
-All three are blocks of the engine's interface (:class:`anic.control.blocks.Controller`,
+All four are blocks of the engine's interface (:class:`anic.control.blocks.Controller`,
 :class:`~anic.control.blocks.Observer`), one file each, so the same closed loop runs them unchanged;
-``controller.kind = "impedance_ct"`` (or ``"hybrid_pi"``, ``"anic_hgo"``: the ANIC fed by the HGO)
+``controller.kind = "impedance_ct"`` (or ``"hybrid_pi"``, ``"force_pi"``, ``"anic_hgo"``: the ANIC fed by the HGO)
 builds them from a scenario (their registrations are in :mod:`anic.scenario.blocks`)::
 
     m = anic.build(anic.resolve("case1", {"controller.kind": "impedance_ct"}))
@@ -31,8 +31,9 @@ the outer loops, and ω_I dt = 0.3 keeps the sampled loop well damped at dt = 1 
 deadbeat limit of the sampled proportional loop is K_pI ≈ 27 V/A; we use 13.4 V/A). The
 integral removes the offsets from the R, K_B mismatch, u_e and the velocity-estimate error.
 
-*Contact mode* and *force reference* are the ANIC's (same latched rule,
-:func:`anic.world.contact.update_mode`; F_ref = F_d + (F_e − F_d)|entry e^{−(t − t_entry)/τ_F} with
+*Contact mode* and *force reference* are the ANIC's: impedance_ct and hybrid_pi the latched rule on
+the told wall position (:func:`anic.control.contact_mode.update_mode`), force_pi D29's rule on the
+measured force (:func:`~anic.control.contact_mode.update_mode_measured`); F_ref = F_d + (F_e − F_d)|entry e^{−(t − t_entry)/τ_F} with
 τ_F = ``controller.tau_force``), so the comparison differs only in the control law.
 
 *Reference acceleration.* The engine supplies X_r and Ẋ_r; Ẍ_r is their backward difference
@@ -64,18 +65,23 @@ more noise-sensitive than the NAO; the comparison of observers is fair at dt = 1
 """
 
 from .common import CURRENT_BANDWIDTH, computed_torque, current_gains, current_loop
+from .force_pi import FORCE_PI_KPF, FORCE_PI_ZETA, ForcePI, ForcePIState
 from .hgo import HGO_A1, HGO_A2, HGO_EPS, HGOState, HighGainObserver
 from .hybrid_pi import HYBRID_FORCE_POLE, HYBRID_LAMBDA_REF, HybridPI, HybridState
 from .impedance_ct import IMPEDANCE_FORCE_POLE, ImpedanceCT, ImpedanceState
 
 __all__ = [
     "CURRENT_BANDWIDTH",
+    "FORCE_PI_KPF",
+    "FORCE_PI_ZETA",
     "HGO_A1",
     "HGO_A2",
     "HGO_EPS",
     "HYBRID_FORCE_POLE",
     "HYBRID_LAMBDA_REF",
     "IMPEDANCE_FORCE_POLE",
+    "ForcePI",
+    "ForcePIState",
     "HGOState",
     "HighGainObserver",
     "HybridPI",

@@ -1,7 +1,8 @@
 """Contact models (environment blocks): the interface and its implementations."""
 
 from .base import Environment as Environment
+from .edge import Edged as Edged
 from .hunt_crossley import HuntCrossley as HuntCrossley
 from .kelvin_voigt import KelvinVoigt as KelvinVoigt
 
-__all__ = ["Environment", "HuntCrossley", "KelvinVoigt"]
+__all__ = ["Edged", "Environment", "HuntCrossley", "KelvinVoigt"]
