@@ -18,7 +18,8 @@ def finite_metrics(m):
     return all(v is None or isinstance(v, (bool, int, list)) or math.isfinite(v) for v in m.values())
 
 
-#: the bounds of docs/results.md (issue 10), 50 s runs
+#: the bounds of docs/results.md (issue 10), 50 s runs; the force bound holds with D28's bounded loop gain
+#: (0.21 N on Case 1, 0.007 N under the 0.5 scheme, whose loop gain of 90 N/N fails on damped walls)
 BOUNDS = {"case1": (0.004, 0.25), "case2": (0.0045, 0.25), "case3": (0.0045, 0.30)}
 
 
@@ -27,7 +28,10 @@ BOUNDS = {"case1": (0.004, 0.25), "case2": (0.0045, 0.25), "case3": (0.0045, 0.3
     [
         ("case1", (45.0, 60.0), 3, (8.0, 10.0)),
         ("case2", (60.0, 75.0), 3, (8.0, 10.0)),
-        ("case3", (45.0, 75.0), 2, (8.0, 12.0)),
+        # Case 3 starts 0.29 m from its path and touches the wall in the first 0.1 s: 67 N under the 0.5
+        # scheme, 101 N under D28 (whose F_ref ramp starts at the measured force, D7); the force-measured
+        # mode rule (D29) counts that touch as an entry of its own (it left the wall at 0.12 s), so 3 entries
+        ("case3", (45.0, 105.0), 3, (7.0, 12.0)),
     ],
 )
 def test_corrected_cases_meet_the_bounds(case, peak_range, entries, contact_time):
@@ -166,11 +170,23 @@ def _z2_rms(r):
 
 def test_the_observer_network_learns_an_unknown_payload():
     """W_o (Eqs. 25, 34 with D3, D23): on the payload preset (2 kg unknown, link masses ±50 %) the
-    learning network removes the velocity-estimate bias that the law switched off leaves."""
-    on = _run_built("case1_payload", {}).metrics
-    off = _run_built("case1_payload", {}, observer_learn=False).metrics
+    learning network removes the velocity-estimate bias that the law switched off leaves. Measured
+    with the 0.5 normal loop: under D28 the payload run fails in contact (the next test), which is
+    not what this one is about."""
+    old_loop = {"fixes.robust_force_loop": False, "fixes.force_mode_rule": False}
+    on = _run_built("case1_payload", old_loop).metrics
+    off = _run_built("case1_payload", old_loop, observer_learn=False).metrics
     assert on["rms_vel_obs_err_rad_s"] < 0.25 * off["rms_vel_obs_err_rad_s"]
     assert on["rms_pos_err_free_m"] < 0.25 * off["rms_pos_err_free_m"]
+
+
+@pytest.mark.xfail(strict=True, reason="negative finding of D28 (docs/paper-deviations.md): the unknown payload breaks the bounded normal loop")
+def test_the_payload_preset_regulates_force_under_the_robust_loop():
+    """case1_payload (2 kg unknown, link masses ±50 %) under the default D28/D29: 36-39 N RMS force error,
+    9 entries (0.007 N under the 0.5 scheme); with the true q̇ and I it is 0.6 N, so the NAO's model error in
+    the lower-gain loop is the cause. Kept as a strict xfail: when it passes, update the docs."""
+    m = _run_built("case1_payload", {}).metrics
+    assert m["rms_force_err_contact_N"] <= 1.0
 
 
 #: W1 at 100x Table 1's rate with a tenth of K_c1, fed the true states (so that only W1 can remove

@@ -209,6 +209,8 @@ SAFE = {
     "plant.actual.payload": st.just(0.0),
     "environment.normal": st.sampled_from([[], [1.0, 0.0], [2.0, 0.0]]),
     "reference.csv.file": st.just(""),
+    "controller.force_feedthrough": st.floats(0.0, 1.0),  # a share
+    "environment.edge_t1": st.sampled_from([[], [-5.0], [0.0]]),  # [] or one number (a wall that ends, D28)
     "reference.lemniscate.offset": st.tuples(st.floats(0.1, 0.4), st.floats(0.1, 0.5)).map(list),
     # sizes
     "simulation.duration": st.floats(0.01, 100.0),

@@ -20,7 +20,11 @@ DT = 1e-3
 
 @pytest.fixture(scope="module")
 def params():
-    return anic.build(anic.resolve("case1")).controller
+    """Case 1's controller with the 0.5 normal channel (D25) and mode rule (D13): the hand model below
+    writes those equations; the robust force loop (D28) and the force-measured mode rule (D29) that
+    replace them by default are tested in test_force_loop.py."""
+    p = anic.build(anic.resolve("case1")).controller
+    return p.replace(robust_force_loop=False, force_mode_rule=False)
 
 
 def _state(p, rng, contact=(0.0, 0.0), started=1.0, K_hat=5000.0):
@@ -46,7 +50,13 @@ def _state(p, rng, contact=(0.0, 0.0), started=1.0, K_hat=5000.0):
         np.array([0.04, 0.0]),
         X_prev,
         np.array([0.005, 0.0]),
+        *_unused_by_the_05_scheme(),
     )
+
+
+def _unused_by_the_05_scheme():
+    """The state of D28/D29 (low_time, x_cap, x_s, F_s, F_d_prev, wall_stats), which these tests' scheme never reads."""
+    return (np.array(0.0), np.array(ctrl.NO_CAP), np.array(0.0), np.array(0.0), np.array(0.0), np.zeros(5))
 
 
 def _settled(p, s, inputs, **flags):
@@ -400,6 +410,8 @@ def test_hand_built_params_default_to_the_corrected_scheme():
         stiffness_adaptation=True,
         learn=True,
         robust=True,
+        robust_force_loop=True,
+        force_mode_rule=True,
     )
 
 
