@@ -68,12 +68,7 @@ def environments():
 
 def passes(m):
     f = m["rms_force_err_contact_N"]
-    return (
-        not m["diverged"]
-        and f is not None
-        and f <= BOUNDS["force_N"]
-        and m["max_abs_voltage_V"] <= BOUNDS["voltage_V"]
-    )
+    return not m["diverged"] and f is not None and f <= BOUNDS["force_N"] and m["max_abs_voltage_V"] <= BOUNDS["voltage_V"]
 
 
 def sweep(controllers, cases):
@@ -84,7 +79,14 @@ def sweep(controllers, cases):
         for case in cases:
             for name, env in envs:
                 m = anic.run(case, {**TOLD, **CONTROLLERS[ctrl], **env}).metrics
-                keep = ("diverged", "rms_force_err_contact_N", "max_abs_voltage_V", "rms_pos_err_free_m", "contact_entries", "peak_contact_force_N")
+                keep = (
+                    "diverged",
+                    "rms_force_err_contact_N",
+                    "max_abs_voltage_V",
+                    "rms_pos_err_free_m",
+                    "contact_entries",
+                    "peak_contact_force_N",
+                )
                 rows.append({"controller": ctrl, "case": case, "env": name, **{k: m[k] for k in keep}, "pass": passes(m)})
                 done += 1
                 f = m["rms_force_err_contact_N"]
@@ -113,8 +115,13 @@ def tables(rows):
         f"|u| <= {BOUNDS['voltage_V']:g} V, no divergence); DIV: diverged. "
         "Every controller is told x_e = 1.3 m, K_e = 2000 N/m.",
         "",
-        "| controller | " + " | ".join(f"{c} passes" for c in cases) + " | " + " | ".join(f"{c} worst force [N]" for c in cases) + " | "
-        + " | ".join(f"{c} free space <= {BOUNDS['free_m'] * 1e3:g} mm" for c in cases) + " |",
+        "| controller | "
+        + " | ".join(f"{c} passes" for c in cases)
+        + " | "
+        + " | ".join(f"{c} worst force [N]" for c in cases)
+        + " | "
+        + " | ".join(f"{c} free space <= {BOUNDS['free_m'] * 1e3:g} mm" for c in cases)
+        + " |",
         "|---|" + "---|" * (3 * len(cases)),
     ]
     for c in ctrls:
@@ -124,7 +131,10 @@ def tables(rows):
         for k in cases:
             vals = [r["rms_force_err_contact_N"] for r in sel[k]]
             worst.append("DIV" if any(r["diverged"] for r in sel[k]) else f"{max(v if v is not None else np.inf for v in vals):.2f}")
-        free = [f"{sum(r['rms_pos_err_free_m'] is not None and r['rms_pos_err_free_m'] <= BOUNDS['free_m'] for r in sel[k])}/{len(sel[k])}" for k in cases]
+        free = [
+            f"{sum(r['rms_pos_err_free_m'] is not None and r['rms_pos_err_free_m'] <= BOUNDS['free_m'] for r in sel[k])}/{len(sel[k])}"
+            for k in cases
+        ]
         lines.append(f"| {c} | " + " | ".join(n_pass) + " | " + " | ".join(worst) + " | " + " | ".join(free) + " |")
     for k in cases:
         lines += ["", f"**{k}**", "", "| environment | " + " | ".join(ctrls) + " |", "|---|" + "---|" * len(ctrls)]

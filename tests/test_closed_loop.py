@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from anic import FIXES
+from anic.scenario.schema import RELEASE_05
 from conftest import cached_run
 
 
@@ -104,13 +105,16 @@ SHORT = {"simulation.duration": 10.0}  # one contact phase (t = 3.7 ... 6.8 s)
         ("force_ramp", "max_abs_voltage_V", 3.0),
         ("boundary_layer", "rms_voltage_step_V", 3.0),
         ("bumpless_switch", "max_abs_voltage_V", 3.0),
-        ("stiffness_adaptation", "rms_force_err_contact_N", 2.0),  # D25: the force integral, also on the paper's wall
+        # D25: the force integral, also on the paper's wall; under D28 the normal channel is D28's, so D25 is
+        # reverted in the 0.5 scheme it belongs to
+        ("stiffness_adaptation", "rms_force_err_contact_N", 2.0),
     ],
 )
 def test_reverting_a_fix_degrades_what_it_fixes(fix, metric, factor):
     """Evidence for docs/paper-deviations.md: each correction that matters, reverted alone."""
-    base = cached_run("case1", SHORT).metrics
-    rev = cached_run("case1", {**SHORT, f"fixes.{fix}": False}).metrics
+    within = {"fixes.robust_force_loop": False, "fixes.force_mode_rule": False} if fix == "stiffness_adaptation" else {}
+    base = cached_run("case1", {**SHORT, **within}).metrics
+    rev = cached_run("case1", {**SHORT, **within, f"fixes.{fix}": False}).metrics
     assert rev["diverged"] or rev[metric] > factor * base[metric]
 
 
@@ -122,8 +126,11 @@ def test_fixes_that_do_not_matter_with_the_papers_gains(fix):
     base = cached_run("case1", SHORT).metrics
     rev = cached_run("case1", {**SHORT, f"fixes.{fix}": False}).metrics
     assert not rev["diverged"]
-    for k in ("rms_pos_err_free_m", "rms_force_err_contact_N"):
-        assert abs(rev[k] - base[k]) <= 0.05 * base[k]
+    # under D28's lower-gain normal loop the coupling term K_T J^-1 z1 moves the force error by 13 %
+    # (0.21 -> 0.24 N; under the 0.5 scheme < 5 %): it matters a little, in contact only
+    tol = {"rms_pos_err_free_m": 0.05, "rms_force_err_contact_N": 0.2 if fix == "coupling_term" else 0.05}
+    for k, rel in tol.items():
+        assert abs(rev[k] - base[k]) <= rel * base[k]
 
 
 def test_networks_barely_contribute_with_the_papers_gains():
@@ -180,7 +187,9 @@ def test_the_observer_network_learns_an_unknown_payload():
     assert on["rms_pos_err_free_m"] < 0.25 * off["rms_pos_err_free_m"]
 
 
-@pytest.mark.xfail(strict=True, reason="negative finding of D28 (docs/paper-deviations.md): the unknown payload breaks the bounded normal loop")
+@pytest.mark.xfail(
+    strict=True, reason="negative finding of D28 (docs/paper-deviations.md): the unknown payload breaks the bounded normal loop"
+)
 def test_the_payload_preset_regulates_force_under_the_robust_loop():
     """case1_payload (2 kg unknown, link masses ±50 %) under the default D28/D29: 36-39 N RMS force error,
     9 entries (0.007 N under the 0.5 scheme); with the true q̇ and I it is 0.6 N, so the NAO's model error in
@@ -220,7 +229,10 @@ def test_controller_network_2_learns_a_motor_mismatch():
     assert _z2_rms(printed) > 1.2 * _z2_rms(off)
 
 
-#: D25 on walls the controller is not told about (controller.K_e_nominal = 2000 N/m), 50 s:
+#: the 0.5 scheme (D25's normal channel and D13/D25's mode rule); D28/D29 replace both by default
+V05 = RELEASE_05
+
+#: D25 (within the 0.5 scheme) on walls the controller is not told about (controller.K_e_nominal = 2000 N/m), 50 s:
 #: (x_e [m], K_e [N/m], force RMS bound [N]); measured 0.039, 0.007, 0.017, 0.065, 0.16, 0.30 N at
 #: x_e = 1.3 m and 0.45 N at 100 kN/m, x_e = 1.5 m (docs/results.md); issue 10 asks <= 1 N.
 STIFFNESS_BOUNDS = [
@@ -240,8 +252,9 @@ STIFFNESS_BOUNDS = [
 def test_any_wall_stiffness_is_regulated(x_e, K_e, force_bound):
     """D25: the contact gain follows the estimated stiffness, the force error is integrated, the
     velocity estimate is corrected toward the measurement and the mode follows the arm; free-space
-    tracking keeps the bound of Case 1 on every wall."""
-    m = cached_run("case1", {"environment.K_e": K_e, "environment.x_e": x_e}).metrics
+    tracking keeps the bound of Case 1 on every wall. The 0.5 scheme: the default's rows are in
+    test_contact_robust.py and docs/contact.md."""
+    m = cached_run("case1", {**V05, "environment.K_e": K_e, "environment.x_e": x_e}).metrics
     assert not m["diverged"] and finite_metrics(m)
     assert m["rms_force_err_contact_N"] <= force_bound
     assert m["rms_pos_err_free_m"] <= 0.003
@@ -254,7 +267,7 @@ def test_any_wall_stiffness_is_regulated(x_e, K_e, force_bound):
 def test_without_d25_soft_and_stiff_walls_fail(K_e):
     """The evidence of D25: with the fix off, a 200 N/m wall costs the free-space bound (the exit
     comes 25 cm inside the wall) and a 20 kN/m wall the force loop (70 N RMS)."""
-    m = cached_run("case1", {"environment.K_e": K_e, "fixes.stiffness_adaptation": False}).metrics
+    m = cached_run("case1", {**V05, "environment.K_e": K_e, "fixes.stiffness_adaptation": False}).metrics
     if K_e < 2000.0:
         assert m["rms_pos_err_free_m"] > 0.01
     else:

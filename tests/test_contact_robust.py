@@ -10,24 +10,35 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from anic.scenario.schema import RELEASE_05
 from conftest import cached_run
 
 TOLD = {"controller.x_e_nominal": 1.3, "controller.K_e_nominal": 2000.0}
-V05 = {"fixes.robust_force_loop": False, "fixes.force_mode_rule": False}
+V05 = RELEASE_05
 
 #: (name, environment, measured force RMS [N] under the default, whether the 0.5 scheme fails it)
 HEADLINE = [
     ("damped B_e=150", {"environment.B_e": 150.0}, 0.45, True),
     ("soft 200 N/m", {"environment.K_e": 200.0}, 0.40, False),
     ("stiff 100 kN/m damped", {"environment.K_e": 1e5, "environment.B_e": 50.0}, 0.10, False),
-    ("hunt_crossley damped", {"environment.model": "hunt_crossley", "environment.exponent": 1.5, "environment.K_e": 6.89e3, "environment.B_e": 6.89e3}, None, True),
+    (
+        "hunt_crossley damped",
+        {"environment.model": "hunt_crossley", "environment.exponent": 1.5, "environment.K_e": 6.89e3, "environment.B_e": 6.89e3},
+        None,
+        True,
+    ),
     ("friction mu=0.3", {"environment.mu": 0.3}, None, False),
     ("stiff wall 3 cm nearer", {"environment.K_e": 1e5, "environment.x_e": 1.27}, 0.10, None),
 ]
 
 
 def _ok(m):
-    return not m["diverged"] and m["rms_force_err_contact_N"] is not None and m["rms_force_err_contact_N"] <= 1.0 and m["max_abs_voltage_V"] <= 300.0
+    return (
+        not m["diverged"]
+        and m["rms_force_err_contact_N"] is not None
+        and m["rms_force_err_contact_N"] <= 1.0
+        and m["max_abs_voltage_V"] <= 300.0
+    )
 
 
 @pytest.mark.parametrize("name, env, measured, old_fails", HEADLINE, ids=[h[0] for h in HEADLINE])

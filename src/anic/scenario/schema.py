@@ -23,6 +23,7 @@ __all__ = [
     "FIXES",
     "PRESETS",
     "RELEASE_02",
+    "RELEASE_05",
     "RENAMED",
     "SCHEMA",
     "TABLE1_OBSERVER",
@@ -143,8 +144,10 @@ FIXES: dict[str, str] = {
 #: and the compare entry ``anic_table1_rate``.
 TABLE1_OBSERVER = {"observer.inputs": "raw", "observer.k_W": 0.2}
 
-#: The settings of release 0.2 on top of 0.3's schema: the findings measured with them are kept as tests.
-RELEASE_02 = {**TABLE1_OBSERVER, "fixes.bumpless_switch": False, "fixes.stiffness_adaptation": False}
+#: The 0.5 release's normal force loop and mode rule (D25, D13/D25), which D28 and D29 replace.
+RELEASE_05 = {"fixes.robust_force_loop": False, "fixes.force_mode_rule": False}
+#: The settings of release 0.2 on top of this schema: the findings measured with them are kept as tests.
+RELEASE_02 = {**TABLE1_OBSERVER, **RELEASE_05, "fixes.bumpless_switch": False, "fixes.stiffness_adaptation": False}
 
 #: Keys of earlier releases that were replaced: old key -> the message that says what to use.
 RENAMED = {
