@@ -244,6 +244,18 @@ def test_run_divergence_exits_3(tmp_path):
     assert m["diverged"] is True and m["diverged_at_s"] == 0.0
 
 
+
+def test_run_that_does_not_regulate_exits_4_and_says_why(tmp_path):
+    """A run that stays finite but commands more than simulation.voltage_plausible after 1 s (here a bound
+    of 1 V under the 1.4 V of Case 1's second second): exit 4, the reason on stderr and in metrics.json (issue 19)."""
+    out = tmp_path / "nr"
+    rc, _, err = _call(["run", "case1", "--set", RUN_SET, "--set", "simulation.voltage_plausible=1", "--no-figures", "--out", str(out)])
+    assert rc == 4, err
+    assert "NOT REGULATE" in err and "voltage_plausible = 1 V" in err and "Traceback" not in err
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["not_regulating"] is True and not m["diverged"] and any("voltage_plausible" in p for p in m["regulation_problems"])
+
+
 # --------------------------------------------------------------------------- --out and the study commands' exit status
 
 

@@ -8,6 +8,7 @@ import math
 import pytest
 
 from anic.cli import main
+from anic.scenario.schema import RELEASE_05
 from anic.studies.compare import compare, entries
 
 pytestmark = pytest.mark.slow  # every entry of compare, twice
@@ -40,13 +41,14 @@ def test_every_entry_runs_and_gives_finite_metrics(case1_all):
 
 def test_the_learning_observer_comes_close_to_the_true_states(case1_all):
     """With D23 the NAO costs at most 1.5x in tracking against the true q̇ and I, and with Table 1's
-    rate its velocity bias cost > 2x; in force, with D25, both are within a few mN and the true
-    states are better (docs/results.md)."""
+    rate its velocity bias cost > 2x; in force, under D28, both are within 1.5x of each other (0.21
+    against 0.23 N on 50 s; docs/results.md)."""
     a, t = case1_all["anic"].metrics, case1_all["anic_true_states"].metrics
     old = case1_all["anic_table1_rate"].metrics
     assert a["rms_pos_err_free_m"] < 1.5 * t["rms_pos_err_free_m"]
     assert old["rms_pos_err_free_m"] > 2 * t["rms_pos_err_free_m"]
-    assert t["rms_force_err_contact_N"] < a["rms_force_err_contact_N"] < 0.02
+    fa, ft = a["rms_force_err_contact_N"], t["rms_force_err_contact_N"]
+    assert fa < 1.5 * ft and ft < 1.5 * fa and fa < 0.5
 
 
 def test_as_printed_fails(case1_all):
@@ -81,21 +83,21 @@ def test_payload_needs_the_network(payload):
 
 def test_classical_baselines_with_a_current_sensor(case1_all):
     """Impedance/computed torque and hybrid PI (hand-picked gains, measured current) track a little
-    worse than ANIC, with voltages of the same size, and regulate the force an order of magnitude
-    worse; ANIC's K_c1 = 500 cannot be fed by a model-free high-gain observer (docs/results.md)."""
+    worse than ANIC, with voltages of the same size, and regulate the force 4x worse or more (1.2-1.7 N
+    against 0.21 N on 50 s); ANIC's K_c1 = 500 cannot be fed by a model-free high-gain observer (docs/results.md)."""
     a = case1_all["anic"].metrics
-    for name in ("impedance_ct", "hybrid_pi"):
+    for name in ("impedance_ct", "hybrid_pi", "force_pi"):
         b = case1_all[name].metrics
         assert a["rms_pos_err_free_m"] < b["rms_pos_err_free_m"] < 2.0 * a["rms_pos_err_free_m"]
-        assert b["rms_force_err_contact_N"] > 10 * a["rms_force_err_contact_N"]
+        assert b["rms_force_err_contact_N"] > 4 * a["rms_force_err_contact_N"]
         assert b["max_abs_voltage_V"] < 3 * a["max_abs_voltage_V"] and a["max_abs_voltage_V"] < 3 * b["max_abs_voltage_V"]
     assert case1_all["anic_hgo"].metrics["diverged"]
 
 
 def test_stiff_wall_defeats_the_papers_contact_gain_without_d25():
-    """Without D25, Λ_x K_e = 0.1 m/(N s) x 20 kN/m = 2000 1/s: the force loop is too fast for 1 ms,
-    even with true states; with D25 (the default) the same entries regulate the wall."""
-    off = compare("case1_stiff_wall", {**SHORT, "fixes.stiffness_adaptation": False}, only="anic,anic_true_states")
+    """Without D25 (in the 0.5 scheme), Λ_x K_e = 0.1 m/(N s) x 20 kN/m = 2000 1/s: the force loop is too
+    fast for 1 ms, even with true states; with the default (D28) the same entries regulate the wall."""
+    off = compare("case1_stiff_wall", {**SHORT, **RELEASE_05, "fixes.stiffness_adaptation": False}, only="anic,anic_true_states")
     for r in off.values():
         assert r.metrics["rms_force_err_contact_N"] > 10.0
     on = compare("case1_stiff_wall", SHORT, only="anic,anic_true_states")

@@ -93,8 +93,10 @@ def test_realistic_preset_meets_its_bounds(seed):
 
 
 def test_paper_gains_fail_under_the_same_limits():
+    """docs/realism.md: with Case 1's gains under all four limits the voltage stays at the limit (97 %
+    of the samples under D28, 98 % under the 0.5 scheme, which also loses the force: 124 N RMS)."""
     m = cached_run("case1", LIMITS).metrics
-    assert m["diverged"] or m["rms_force_err_contact_N"] > 10.0
+    assert m["diverged"] or (m["saturated_fraction"] > 0.5 and m["max_abs_force_err_contact_N"] > 5.0)
 
 
 def test_same_scenario_and_seed_give_bit_identical_outputs():

@@ -97,3 +97,48 @@ def test_voltage_never_exceeds_the_configured_limit():
     q = np.asarray(ctrl.model.q0)
     us = [ctrl.step(q + 0.01 * k, [0.0, 0.0]) for k in range(20)]
     assert max(np.max(np.abs(u)) for u in us) == 5.0 and ctrl.healthy
+
+
+def _drive(ctrl, m, n):
+    """Drive ``ctrl`` against the simulated plant of ``m`` for ``n`` samples; the voltages it returned."""
+    rk4 = jax.jit(lambda ps, t, u: plant_mod.rk4_step(m.plant, t, ps, u, m.dt, m.substeps))
+    force = jax.jit(lambda q, dq: plant_mod.contact_force(m.plant, plant_mod.PlantState(q, dq, dq)))
+    ctrl.reset()
+    ps = plant_mod.PlantState(m.q0, m.dq0, m.i0)
+    us = []
+    for k in range(n):
+        u = ctrl.step(np.asarray(ps.q), np.asarray(force(ps.q, ps.dq)))
+        us.append(u)
+        ps = rk4(ps, k * m.dt, u)
+    return np.array(us)
+
+
+def test_the_voltage_rule_is_the_runs_after_the_first_second():
+    """simulation.voltage_plausible (no actuator limit): as the run's max_abs_voltage_V, judged from
+    t = 1 s on. Case 1 commands ~890 V in its first samples and 1.4 V from 1 s to 1.5 s: with the bound
+    at 60 V the start does not trip it; with 1 V the first sample after 1 s above it does, and the
+    controller says so and holds 0 V."""
+    cfg = anic.resolve("case1", {"simulation.duration": 1.5, "simulation.voltage_plausible": 60.0})
+    m = anic.build(cfg)
+    ctrl = anic.RealtimeController(cfg)
+    us = _drive(ctrl, m, m.n_steps)
+    assert np.abs(us[:50]).max() > 60.0 and ctrl.healthy  # the start transient is not judged
+    low = anic.RealtimeController("case1", {"simulation.duration": 1.5, "simulation.voltage_plausible": 1.0})
+    us = _drive(low, m, m.n_steps)
+    assert not low.healthy and low.failed_at is not None and low.failed_at * m.dt >= 1.0
+    assert "voltage_plausible = 1 V" in low.problem
+    assert np.all(us[low.failed_at :] == 0.0)
+
+
+def test_the_force_rule_stops_a_loop_that_does_not_regulate():
+    """The 0.5 scheme on a damped wall (B_e = 150 N s/m, D28) commands kilovolts in contact: the health
+    rule stops it there, while the default runs the same wall to the end healthy."""
+    keys = {"simulation.duration": 5.0, "environment.B_e": 150.0}
+    old = anic.resolve("case1", {**keys, "fixes.robust_force_loop": False, "fixes.force_mode_rule": False})
+    ctrl = anic.RealtimeController(old)
+    _drive(ctrl, anic.build(old), 5000)
+    assert not ctrl.healthy and ctrl.failed_at * ctrl.dt > 3.0  # after the first contact at ~3.7 s
+    new = anic.resolve("case1", keys)
+    ok = anic.RealtimeController(new)
+    _drive(ok, anic.build(new), 5000)
+    assert ok.healthy

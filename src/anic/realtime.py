@@ -19,8 +19,8 @@ t = k dt from :meth:`reset`. ``benchmarks/bench_realtime.py`` measures the laten
 Safety: the returned voltage is always finite and within ``actuator.voltage_limit`` (when one is
 set). The health rule is the run's (:func:`anic.metrics.regulation_problems`): divergence as in the
 simulation loop (a non-finite state or voltage, or an observer state or voltage beyond
-``simulation.max_state``), a commanded voltage beyond ``simulation.voltage_plausible`` when no
-actuator limit is set, and a force error whose RMS over the latest 0.5 s in contact (after the first
+``simulation.max_state``), a commanded voltage beyond ``simulation.voltage_plausible`` after the
+first second (as ``max_abs_voltage_V``) when no actuator limit is set, and a force error whose RMS over the latest 0.5 s in contact (after the first
 0.5 s of a contact) exceeds the desired force. From the first such sample on the states are held,
 :attr:`healthy` is False (:attr:`problem` says why) and ``step`` returns 0 V until :meth:`reset`. :attr:`info` holds
 what the sample used: the reference X_r [m], Ẋ_r [m/s], F_d [N], the force reference F_ref [N],
@@ -41,7 +41,7 @@ from ._setup import configure
 from .control.blocks import CORE_OUTPUTS, ObserverInputs
 from .engine import Model, init_state, update
 from .errors import ArgumentError
-from .metrics import CONTACT_SETTLE_S
+from .metrics import CONTACT_SETTLE_S, OBSERVER_AFTER_S
 from .scenario.build import build
 from .scenario.resolve import resolve
 
@@ -97,7 +97,9 @@ class RealtimeController:
             e2 = jnp.where(c, e2 + a_mon * (e * e - e2), 0.0)
             fd = jnp.where(c, fd + a_mon * (jnp.abs(out["F_d"][0]) - fd), 0.0)
             force_bad = (t_in >= 2.0 * CONTACT_SETTLE_S) & (e2 > fd * fd)
-            volt_bad = (m.voltage_plausible > 0) & (not m.actuator.limit_voltage) & jnp.any(jnp.abs(u) > m.voltage_plausible)
+            # as max_abs_voltage_V: from t = OBSERVER_AFTER_S on (the start transient of the observer is not judged)
+            late = k * m.dt >= OBSERVER_AFTER_S
+            volt_bad = late & (m.voltage_plausible > 0) & (not m.actuator.limit_voltage) & jnp.any(jnp.abs(u) > m.voltage_plausible)
             why = jnp.where(~bounded, 1, jnp.where(volt_bad, 2, jnp.where(force_bad, 3, 0)))
             bad = failed | (why > 0)
             info = {k_: out[k_] for k_ in info_keys}
