@@ -23,7 +23,9 @@ def case1_all():
 
 @pytest.fixture(scope="module")
 def payload():
-    return compare("case1_payload", SHORT, only="anic,anic_no_nn,anic_true_states,anic_table1_rate")
+    # the observer network's findings, measured under the 0.5 normal loop: under D28 the payload run fails
+    # in contact (docs/paper-deviations.md, D28's negative findings), which is not what these tests are about
+    return compare("case1_payload", {**SHORT, **RELEASE_05}, only="anic,anic_no_nn,anic_true_states,anic_table1_rate")
 
 
 def test_every_entry_runs_and_gives_finite_metrics(case1_all):
