@@ -142,3 +142,26 @@ def test_the_force_rule_stops_a_loop_that_does_not_regulate():
     ok = anic.RealtimeController(new)
     _drive(ok, anic.build(new), 5000)
     assert ok.healthy
+
+
+def test_a_baseline_takes_the_measured_current_and_reproduces_the_simulation():
+    """A controller built for a current sensor (a baseline: model.measured_current) gets the armature
+    currents in ``step``, as the simulation loop hands it the plant's I: the same voltages."""
+    cfg = anic.resolve("case1", {"simulation.duration": DURATION, "controller.kind": "hybrid_pi"})
+    m = anic.build(cfg)
+    assert m.measured_current
+    sig = jax.tree_util.tree_map(np.asarray, anic.simulate(m)[0])
+    ctrl = anic.RealtimeController(cfg)
+    rk4 = jax.jit(lambda ps, t, u: plant_mod.rk4_step(m.plant, t, ps, u, m.dt, m.substeps))
+    force = jax.jit(lambda q: m.plant.environment.force(m.plant.robot.fk(q), jnp.zeros(2)))
+    ps = plant_mod.PlantState(m.q0, m.dq0, m.i0)
+    us = []
+    for k in range(m.n_steps):
+        us.append(ctrl.step(np.asarray(ps.q), np.asarray(force(ps.q)), np.asarray(ps.i)))
+        ps = rk4(ps, k * m.dt, us[-1])
+    assert np.max(np.abs(np.array(us) - sig["u"])) <= 1e-6 * np.max(np.abs(sig["u"]))
+    q = np.asarray(m.q0)
+    with pytest.raises(anic.ArgumentError, match="current"):
+        ctrl.step(q, [0.0, 0.0])  # the sensor's reading is required
+    with pytest.raises(anic.ArgumentError, match="current"):
+        anic.RealtimeController("case1", {"simulation.duration": DURATION}).step(q, [0.0, 0.0], [0.0, 0.0])  # the NAO takes none

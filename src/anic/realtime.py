@@ -78,9 +78,9 @@ class RealtimeController:
 
         a_mon = m.dt / CONTACT_SETTLE_S
 
-        def _step(x, mon, failed, k, q, F_e):
+        def _step(x, mon, failed, k, q, F_e, current):
             os_, cs = unravel(x)
-            cs2, u, out = update(m, k, os_, cs, q, F_e)
+            cs2, u, out = update(m, k, os_, cs, q, F_e, x3=current if m.measured_current else None)
             os2, _ = m.observer.step(os_, ObserverInputs(q=q, u=u, F_e=F_e, dt=m.dt))
             x2 = ravel_pytree((os2, cs2))[0]
             est = m.observer.estimate(os2)
@@ -108,7 +108,8 @@ class RealtimeController:
         # the model is a constant of the compiled function: a call passes 4 small arrays; the jitted
         # function (not its ``Compiled`` object) takes JAX's C++ dispatch path
         self._step = jax.jit(_step)
-        jax.block_until_ready(self._step(x0, np.zeros(3), np.bool_(False), np.int64(0), np.zeros(self.n), np.zeros(self.n)))  # compile now
+        z = np.zeros(self.n)
+        jax.block_until_ready(self._step(x0, np.zeros(3), np.bool_(False), np.int64(0), z, z, z))  # compile now
         self._unravel = unravel
         self._init = jax.jit(lambda q0: ravel_pytree(init_state(m.replace(q0=q0))[1:3])[0])
         self.reset()
@@ -133,13 +134,23 @@ class RealtimeController:
             raise ArgumentError(name, f"must be finite, got {a.tolist()}")
         return a
 
-    def step(self, q, F_e) -> np.ndarray:
+    def step(self, q, F_e, current=None) -> np.ndarray:
         """One sample: measured joint positions ``q`` [rad] and contact force ``F_e`` [N] (task
-        axes) in, armature voltages u [V] out; the internal sample counter advances by one."""
+        axes) in, armature voltages u [V] out; the internal sample counter advances by one.
+        ``current`` [A], the measured armature currents, is required by a controller built for a
+        current sensor (the baselines: ``model.measured_current``) and refused by the others."""
         F = self._vector("F_e", F_e)
         if self._frame is not None:  # task axes -> the wall's frame, in which the controller works
             F = self._frame @ F
-        x, mon, u, bad, why, info = self._step(self._x, self._mon, self._failed, np.int64(self.k), self._vector("q", q), F)
+        if self.model.measured_current:
+            if current is None:
+                raise ArgumentError("current", "this controller is built for a current sensor: pass the measured armature currents [A], step(q, F_e, current)")
+            cur = self._vector("current", current)
+        elif current is not None:
+            raise ArgumentError("current", "this controller estimates the currents (the NAO); it takes no measured current, call step(q, F_e)")
+        else:
+            cur = np.zeros(self.n)
+        x, mon, u, bad, why, info = self._step(self._x, self._mon, self._failed, np.int64(self.k), self._vector("q", q), F, cur)
         self._x, self._mon, self._info = x, mon, info
         if bad and not self._failed:
             self.failed_at = self.k

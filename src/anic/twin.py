@@ -417,7 +417,7 @@ def closed_loop(
             rec["dq_hat"][k], rec["i_hat"][k] = np.asarray(est.dq), np.asarray(est.i)
             t0 = time.perf_counter()
             q, F = arm.q, arm.contact_force()
-            u = ctrl.step(q, F)
+            u = ctrl.step(q, F, arm.current) if ctrl.model.measured_current else ctrl.step(q, F)
             rec["q"][k], rec["dq"][k], rec["i"][k], rec["X"][k], rec["F_e"][k], rec["u"][k] = q, arm.dq, arm.current, arm.tip(), F, u
             arm.step(u)
             loop[k] = time.perf_counter() - t0
