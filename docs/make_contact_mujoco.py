@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import sys
 import time
 from pathlib import Path
@@ -72,7 +73,9 @@ def _cell(r):
     f, u = r["rms_force_err_contact_N"], r["max_abs_voltage_V"]
     s = "–" if f is None else f"{f:.2f} / {u:.0f}"
     if r["stopped"]:
-        s += " (stopped: " + r["stopped"].split(":")[0] + ")"
+        k = re.search(r"sample (\d+)", r["stopped"])
+        why = "diverged" if r["stopped"].startswith("diverged") else ("voltage > plausible" if "voltage" in r["stopped"] else "force lost")
+        s += f" (stopped{f' at {int(k.group(1)) * 1e-3:.2f} s' if k else ''}: {why})"
     return f"**{s}**" if r["pass"] else s
 
 
@@ -118,6 +121,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--only", help="comma-separated controllers (default: all)")
     ap.add_argument("--from-json", action="store_true", help="merge with the stored rows (keep the others)")
+    ap.add_argument("--table-only", action="store_true", help="rewrite the table and figure from the stored rows, run nothing")
     a = ap.parse_args(argv)
     OUT.mkdir(parents=True, exist_ok=True)
     store = OUT / "mujoco.json"
@@ -126,7 +130,10 @@ def main(argv=None):
     if unknown:
         ap.error(f"--only: unknown controllers {unknown}; choose from {list(CONTROLLERS)}")
     old = json.loads(store.read_text())["rows"] if a.from_json and store.exists() else []
-    rows = [r for r in old if r["controller"] not in ctrls] + sweep(ctrls)
+    if a.table_only:
+        rows = json.loads(store.read_text())["rows"]
+    else:
+        rows = [r for r in old if r["controller"] not in ctrls] + sweep(ctrls)
     store.write_text(json.dumps({"anic": anic.__version__, "told": TOLD, "rows": rows}, indent=1))
     figure(rows)
     text = PAGE.read_text()
