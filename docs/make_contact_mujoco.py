@@ -63,7 +63,11 @@ def sweep(ctrls):
             row["pass"] = passes(row)
             rows.append(row)
             f = row["rms_force_err_contact_N"]
-            print(f"[{time.perf_counter() - t0:.0f} s] {c:18s} {name:30s} {f if f is None else round(f, 3)} N {row['max_abs_voltage_V']} V {row['stopped'] or ''}", file=sys.stderr, flush=True)
+            print(
+                f"[{time.perf_counter() - t0:.0f} s] {c:18s} {name:30s} {f if f is None else round(f, 3)} N {row['max_abs_voltage_V']} V {row['stopped'] or ''}",
+                file=sys.stderr,
+                flush=True,
+            )
     return rows
 
 

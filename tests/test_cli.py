@@ -244,7 +244,6 @@ def test_run_divergence_exits_3(tmp_path):
     assert m["diverged"] is True and m["diverged_at_s"] == 0.0
 
 
-
 def test_run_that_does_not_regulate_exits_4_and_says_why(tmp_path):
     """A run that stays finite but commands more than simulation.voltage_plausible after 1 s (here a bound
     of 1 V under the 1.4 V of Case 1's second second): exit 4, the reason on stderr and in metrics.json (issue 19)."""

@@ -144,10 +144,15 @@ class RealtimeController:
             F = self._frame @ F
         if self.model.measured_current:
             if current is None:
-                raise ArgumentError("current", "this controller is built for a current sensor: pass the measured armature currents [A], step(q, F_e, current)")
+                raise ArgumentError(
+                    "current",
+                    "this controller is built for a current sensor: pass the measured armature currents [A], step(q, F_e, current)",
+                )
             cur = self._vector("current", current)
         elif current is not None:
-            raise ArgumentError("current", "this controller estimates the currents (the NAO); it takes no measured current, call step(q, F_e)")
+            raise ArgumentError(
+                "current", "this controller estimates the currents (the NAO); it takes no measured current, call step(q, F_e)"
+            )
         else:
             cur = np.zeros(self.n)
         x, mon, u, bad, why, info = self._step(self._x, self._mon, self._failed, np.int64(self.k), self._vector("q", q), F, cur)
