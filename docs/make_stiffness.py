@@ -2,8 +2,8 @@
 
     python docs/make_stiffness.py
 
-Case 1 (50 s, the corrected defaults: the controller is told K_e = controller.K_e_nominal =
-2000 N/m) against walls of 200 N/m to 100 kN/m at three positions the path crosses, the same
+Case 1 (50 s, the corrected defaults: the controller is told the paper's wall, K_e = 2000 N/m at
+x_e = 1.3 m, by controller.K_e_nominal and controller.x_e_nominal) against walls of 200 N/m to 100 kN/m at three positions the path crosses, the same
 walls with the 0.2 settings (no D24, D25; Table 1's observer rate), and the default wall with
 wall damping environment.B_e. The table goes between ``<!-- stiffness:begin/end -->``.
 """
@@ -25,6 +25,9 @@ STIFFNESS = [200.0, 500.0, 2000.0, 5000.0, 20000.0, 50000.0, 100000.0]  # N/m
 WALLS = [0.9, 1.3, 1.5]  # x_e [m]; the circle reaches x = 1.6 m
 DAMPING = [0.0, 5.0, 10.0, 20.0, 50.0]  # N s/m at K_e = 2000 N/m
 OUT = Path(__file__).parent / "figures" / "stiffness"
+#: what the controller is told, whatever the wall: the paper's (controller.*_nominal default to the
+#: scenario as written, --set overrides of environment.* included, so they are pinned here)
+TOLD = {"controller.K_e_nominal": 2000.0, "controller.x_e_nominal": 1.3}
 
 
 def _cell(m):
@@ -38,11 +41,11 @@ def main():
     grid = {}
     for x_e in WALLS:
         for K in STIFFNESS:
-            grid[("0.3", x_e, K)] = anic.run("case1", {"environment.K_e": K, "environment.x_e": x_e})
+            grid[("0.3", x_e, K)] = anic.run("case1", {**TOLD, "environment.K_e": K, "environment.x_e": x_e})
     for K in STIFFNESS:
-        grid[("0.2", 1.3, K)] = anic.run("case1", {**RELEASE_02, "environment.K_e": K})
-    grid_true = {K: anic.run("case1", {"environment.K_e": K}, true_states=True) for K in (2000.0, 20000.0, 100000.0)}
-    damped = {B: anic.run("case1", {"environment.B_e": B}) for B in DAMPING}
+        grid[("0.2", 1.3, K)] = anic.run("case1", {**RELEASE_02, **TOLD, "environment.K_e": K})
+    grid_true = {K: anic.run("case1", {**TOLD, "environment.K_e": K}, true_states=True) for K in (2000.0, 20000.0, 100000.0)}
+    damped = {B: anic.run("case1", {**TOLD, "environment.B_e": B}) for B in DAMPING}
 
     head = "| K_e [N/m] | " + " | ".join(f"x_e = {x} m" for x in WALLS) + " | x_e = 1.3 m, 0.2 settings |"
     rows = [head, "|---" * (len(WALLS) + 2) + "|"]

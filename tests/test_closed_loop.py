@@ -254,7 +254,9 @@ def test_any_wall_stiffness_is_regulated(x_e, K_e, force_bound):
     velocity estimate is corrected toward the measurement and the mode follows the arm; free-space
     tracking keeps the bound of Case 1 on every wall. The 0.5 scheme: the default's rows are in
     test_contact_robust.py and docs/contact.md."""
-    m = cached_run("case1", {**V05, "environment.K_e": K_e, "environment.x_e": x_e}).metrics
+    # told the paper's 2 kN/m (controller.K_e_nominal defaults to environment.K_e as written, --set included);
+    # D25 is told the wall's position, as in 0.5 (D28 is not: test_contact_robust.py)
+    m = cached_run("case1", {**V05, "controller.K_e_nominal": 2000.0, "environment.K_e": K_e, "environment.x_e": x_e}).metrics
     assert not m["diverged"] and finite_metrics(m)
     assert m["rms_force_err_contact_N"] <= force_bound
     assert m["rms_pos_err_free_m"] <= 0.003
@@ -267,7 +269,7 @@ def test_any_wall_stiffness_is_regulated(x_e, K_e, force_bound):
 def test_without_d25_soft_and_stiff_walls_fail(K_e):
     """The evidence of D25: with the fix off, a 200 N/m wall costs the free-space bound (the exit
     comes 25 cm inside the wall) and a 20 kN/m wall the force loop (70 N RMS)."""
-    m = cached_run("case1", {**V05, "environment.K_e": K_e, "fixes.stiffness_adaptation": False}).metrics
+    m = cached_run("case1", {**V05, "controller.K_e_nominal": 2000.0, "environment.K_e": K_e, "fixes.stiffness_adaptation": False}).metrics
     if K_e < 2000.0:
         assert m["rms_pos_err_free_m"] > 0.01
     else:
