@@ -41,7 +41,11 @@ def _ok(m):
     )
 
 
-@pytest.mark.parametrize("name, env, measured, old_fails", HEADLINE, ids=[h[0] for h in HEADLINE])
+#: the quick subset runs the first row (the damped wall that 0.5 failed); the others are marked slow
+ROWS = [pytest.param(*h, id=h[0], marks=() if i == 0 else pytest.mark.slow) for i, h in enumerate(HEADLINE)]
+
+
+@pytest.mark.parametrize("name, env, measured, old_fails", ROWS)
 def test_the_default_regulates_walls_it_is_not_told(name, env, measured, old_fails):
     m = cached_run("case1", {**TOLD, **env}).metrics
     assert not m["diverged"] and not m["not_regulating"], m["regulation_problems"]
@@ -63,6 +67,7 @@ def test_the_05_scheme_fails_the_damped_walls(name, env):
     assert m["diverged"] or m["rms_force_err_contact_N"] > 10.0
 
 
+@pytest.mark.slow
 def test_the_stiffness_estimate_needs_no_wall_position():
     """D28a: told a wall 3 cm farther than it is, the touch-point fit still finds the plant's stiffness
     (the 0.5 scheme's estimate, from the penetration past the told x_e, is off)."""
@@ -81,6 +86,7 @@ def _passes_over_the_edge(r):
     return out
 
 
+@pytest.mark.slow
 def test_a_wall_that_ends_does_not_run_away():
     """D29: the wall ends at y = 0 (environment.edge_t1) while the reference is still 30 cm past it. The
     default creeps past the edge (<= 6 cm within 1 s, <= 0.2 m/s: the guarded approach, 5 cm/s, plus

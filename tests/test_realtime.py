@@ -130,6 +130,7 @@ def test_the_voltage_rule_is_the_runs_after_the_first_second():
     assert np.all(us[low.failed_at :] == 0.0)
 
 
+@pytest.mark.slow
 def test_the_force_rule_stops_a_loop_that_does_not_regulate():
     """The 0.5 scheme on a damped wall (B_e = 150 N s/m, D28) commands kilovolts in contact: the health
     rule stops it there, while the default runs the same wall to the end healthy."""
