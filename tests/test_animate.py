@@ -105,7 +105,7 @@ def test_signals_in_the_wall_frame_are_drawn_in_base_coordinates(short_run):
     F = np.zeros_like(X_base)
     F[:, 0] = np.linspace(0.0, 40.0, len(F))  # along the normal, growing
     sig["F_e"] = F
-    cfg = {**short_run.config, "environment.normal": normal, "environment.x_e": 1.0}
+    cfg = {**short_run.config, "environment.normal": normal, "controller.normal_nominal": normal, "environment.x_e": 1.0}
     robot = Framed(short_run.model.plant.robot, R)
     sc = an.scene(sig, cfg, robot=robot, force_scale=0.01)
     np.testing.assert_allclose(sc.X, X_base, atol=1e-12)

@@ -123,7 +123,7 @@ def bad_values(key):
     wrong_len = st.lists(FINITE, max_size=5).filter(lambda v: len(v) != n)
     if n == 0:  # empty by default (robot-dependent lengths): any other length fails on the two-link arm,
         # but for the wall's normal, one per task axis (2 on the two-link arm) is a valid direction
-        ok_len = {2} if key == "environment.normal" else set()
+        ok_len = {"environment.normal": {2}, "controller.normal_nominal": {2}, "environment.edge_t1": {1}}.get(key, set())
         return st.one_of(
             JUNK, st.booleans(), FINITE, wrong_len.filter(lambda v: len(v) not in ok_len), st.lists(TEXT, min_size=1, max_size=2)
         )
@@ -195,7 +195,7 @@ PI = math.pi
 SAFE = {
     # keys with physical cross-checks (anic.scenario.validate): ranges that keep Case 1 inside the workspace
     "initial.q": st.tuples(st.floats(-PI, PI), st.floats(0.1, 3.0), st.booleans()).map(lambda t: [t[0], t[1] if t[2] else -t[1]]),
-    "environment.x_e": st.floats(-1.0, 3.0),
+    "environment.x_e": st.floats(0.1, 3.0),  # nearer the base the pressed path passes within 2 cm of it (refused)
     "reference.circle.amplitude": st.floats(0.05, 1.9),
     "reference.circle.phase": st.tuples(st.floats(-PI, PI), st.floats(-0.3, 0.3)).map(lambda t: [t[0], t[0] + PI / 2 + t[1]]),
     "reference.circle.omega": st.floats(-10.0, 10.0),
@@ -208,6 +208,7 @@ SAFE = {
     "plant.actual.mass_scale": st.just([]),
     "plant.actual.payload": st.just(0.0),
     "environment.normal": st.sampled_from([[], [1.0, 0.0], [2.0, 0.0]]),
+    "controller.normal_nominal": st.sampled_from([[], [1.0, 0.0], [2.0, 0.0]]),
     "reference.csv.file": st.just(""),
     "controller.force_feedthrough": st.floats(0.0, 1.0),  # a share
     "environment.edge_t1": st.sampled_from([[], [-5.0], [0.0]]),  # [] or one number (a wall that ends, D28)
@@ -285,9 +286,10 @@ def key_and_valid_value(draw):
 def test_valid_value_resolves_and_round_trips_through_toml(kv):
     key, value = kv
     cfg = resolve("case1", {key: value})
-    if key == "environment.normal":  # a direction, stored at unit length
+    unit = key in ("environment.normal", "controller.normal_nominal")
+    if unit and value:  # a direction, stored at unit length
         value = list(np.asarray(value) / np.linalg.norm(value))
-    assert cfg[key] == pytest.approx(value, rel=1e-15) if key == "environment.normal" else cfg[key] == value  # normalised but equal
+    assert cfg[key] == pytest.approx(value, rel=1e-15) if unit else cfg[key] == value  # normalised but equal
     with tempfile.TemporaryDirectory() as d:
         path = Path(d) / "scenario.toml"
         path.write_text(to_toml(cfg, version="0.0.0"))

@@ -488,3 +488,26 @@ def test_two_host_devices(free_reference, tmp_path):
     with pytest.raises(ArgumentError) as e:  # this process has one CPU device
         _study(tmp_path / "dev1", devices=2)
     assert e.value.name == "--devices" and "xla_force_host_platform_device_count=2" in str(e.value)
+
+
+def test_a_study_says_when_the_reference_stays_short_of_the_drawn_wall(reference, free_reference, tmp_path):
+    """reference_depth_m: how deep the reference goes past the actual (drawn) wall; a run whose reference never
+    reaches the depth at which that wall holds controller.contact_force_on asks for no contact, and the study says
+    so (summary, summary.md, a line for the log); the draws that press the wall are not flagged."""
+    near = mc.read_rows(reference[0])
+    assert all(r["reference_reaches_wall"] and r["reference_depth_m"] > 0.05 for r in near)
+    far = mc.read_rows(free_reference)
+    assert all(not r["reference_reaches_wall"] and r["reference_depth_m"] < -1.0 for r in far)
+    # the depth follows each run's drawn wall: x_e moved by dx moves the depth by -dx
+    lines: list[str] = []
+    s = _study(tmp_path / "s", runs=2, chunk=2, perturb=["environment.x_e+=uniform(0.0, 0.1)"], log=lines.append)
+    rows = mc.read_rows(tmp_path / "s")
+    for r in rows:
+        assert r["reference_depth_m"] == pytest.approx(near[0]["reference_depth_m"] - (r["environment.x_e"] - 0.6), abs=2e-3)
+    assert s["reference_short_of_wall"]["runs"] == 0 and not any("SHORT OF THE DRAWN WALL" in line for line in lines)
+    lines.clear()
+    s = _study(tmp_path / "f", runs=2, chunk=2, perturb=["environment.K_e*=uniform(-0.1, 0.1)"], overrides=FREE, log=lines.append)
+    assert s["reference_short_of_wall"]["runs"] == 2 and any(
+        "2 of 2 runs the reference stays SHORT OF THE DRAWN WALL" in line for line in lines
+    )
+    assert "ask for no contact" in (tmp_path / "f" / "summary.md").read_text()

@@ -266,6 +266,11 @@ CONTACT_MODELS = {
         {"environment.K_e": 2000.0, "environment.mu": 0.3, "environment.edge_t1": [-1.95], "environment.edge_width": 0.1},
         {"environment.B_e": 40.0, "environment.edge_t1": [-0.5], "environment.edge_width": 1.0},  # points inside the step
     ),
+    # a wall turned 6 deg against the one the controllers are told of (anic.world.contact.Tilted)
+    "kelvin_voigt+tilted": (
+        {"environment.K_e": 2000.0, "environment.mu": 0.3, "environment.normal": [0.9945, 0.1045], "controller.normal_nominal": [1.0, 0.0]},
+        {"environment.B_e": 40.0},
+    ),
 }
 
 
@@ -286,6 +291,7 @@ def test_every_contact_model_is_passive_and_closes_the_energy_balance(case1_shor
     run_keys, point_keys = CONTACT_MODELS[model]
     cfg = {**case1_short_cfg, "environment.model": model.partition("+")[0], **run_keys, "environment.x_e": 0.0}
     p = build(anic_resolve(cfg)).plant
+    assert ("tilted" in model) == (type(p.environment).__name__ == "Tilted")
     r = _run(p, _x0())
     assert r["pen"].max() > 0.01 and (r["pen"] > 0).mean() > 0.01
     if "edge" in model:  # the tip presses inside the step, where the edge's own force acts

@@ -20,6 +20,7 @@ OTHER_WALL = {
     "environment.mu": 0.3,
     "environment.model": "hunt_crossley",
     "environment.exponent": 1.4,
+    "environment.normal": [0.9988, 0.05],  # a wall turned 2.9 deg: the loop still works in the told frame
 }
 
 
@@ -81,3 +82,29 @@ def test_a_wall_normal_is_a_direction_stored_at_unit_length():
         0.6,
         0.8,
     ]
+
+
+def test_a_drawn_wall_normal_turns_the_wall_not_the_frame_the_controllers_work_in():
+    """A Monte Carlo draw of environment.normal (puma3's set tilts the table) turns the plant's wall
+    (anic.world.contact.Tilted); the loop's frame, the reference and every controller stay the told ones
+    (controller.normal_nominal, the normal as written)."""
+    from anic.scenario.specs import parse_spec
+    from anic.studies.batch import prepare
+
+    base = resolve("puma3")
+    assert base["controller.normal_nominal"] == [0.0, 0.0, -1.0]
+    d = prepare(base, [parse_spec("environment.normal[0]+=uniform(0.04, 0.05)")], 0, 1)
+    m0, m1 = anic.build(base), d.model
+    for block in ("controller", "observer", "reference"):
+        assert all(np.array_equal(x, y) for x, y in zip(_leaves(getattr(m0, block)), _leaves(getattr(m1, block)))), block
+    env = m1.plant.environment
+    assert type(env).__name__ == "Tilted" and type(m0.plant.environment).__name__ == "KelvinVoigt"
+    from anic.world.robots.base import wall_frame
+
+    n_act = np.asarray(env.rotation)[0] @ wall_frame([0.0, 0.0, -1.0])  # the actual normal, in base coordinates
+    x = d.params["environment.normal[0]"]
+    np.testing.assert_allclose(n_act, np.array([x, 0.0, -1.0]) / np.hypot(x, 1.0), atol=1e-12)
+    # the actual wall presses along its own normal: seen from the told frame, the force has a tangential part
+    X = np.asarray(m1.plant.robot.fk(m1.q0)) + np.array([0.1, 0.0, 0.0])
+    F = np.asarray(env.force(X, np.zeros(3)))
+    assert F[0] > 0 and abs(F[1]) > 0.03 * F[0]

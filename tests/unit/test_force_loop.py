@@ -12,7 +12,7 @@ from _hand import fk, jac, mass, np_tree, robot_dict
 import anic
 from anic.control import contact_mode
 from anic.control import controller as ctrl
-from anic.world.contact import Edged, HuntCrossley, KelvinVoigt
+from anic.world.contact import Edged, HuntCrossley, KelvinVoigt, Tilted
 
 DT = 1e-3
 
@@ -234,3 +234,20 @@ def test_a_surface_that_ends_is_the_gradient_of_its_energy():
     h = 1e-7
     grad = [(float(w.energy(X + h * e)) - float(w.energy(X - h * e))) / (2 * h) for e in np.eye(2)]
     np.testing.assert_allclose(np.asarray(w.force(X, np.zeros(2))), grad, rtol=1e-6)
+
+
+def test_a_tilted_wall_is_the_inner_wall_turned():
+    """Tilted: the force is the inner wall's in its own frame, turned back (F = Rᵀ F_w(R X, R Ẋ)); it presses along
+    the actual normal, so the told frame sees a tangential part sin θ F_n; the power is the inner wall's."""
+    th = 0.05
+    R = np.array([[np.cos(th), np.sin(th)], [-np.sin(th), np.cos(th)]])  # the actual normal (cos θ, sin θ) in the told frame
+    kv = KelvinVoigt(np.asarray(1.3), np.asarray(2000.0), B_e=np.asarray(50.0))
+    w = Tilted(kv, R)
+    X, dX = np.array([1.32, 0.4]), np.array([0.03, -0.2])
+    Xw = R @ X
+    F = np.asarray(w.force(X, dX))
+    Fn = 2000.0 * (Xw[0] - 1.3) + 50.0 * (R @ dX)[0]
+    np.testing.assert_allclose(F, Fn * R[0], rtol=1e-12)  # along the actual normal, seen in the told frame
+    assert F[1] == pytest.approx(np.sin(th) * Fn, rel=1e-12) and float(w.penetration(X)) == pytest.approx(Xw[0] - 1.3)
+    assert float(F @ dX) == pytest.approx(float(np.asarray(kv.force(Xw, R @ dX)) @ (R @ dX)), rel=1e-12)
+    assert float(w.energy(X)) == pytest.approx(0.5 * 2000.0 * (Xw[0] - 1.3) ** 2, rel=1e-12)

@@ -114,12 +114,16 @@ def _axis_names(robot, d: int) -> list[str]:
     return ["x", "y", "z"][:d] if d <= 3 else [f"X{k + 1}" for k in range(d)]
 
 
-def wall_geometry(cfg: Mapping[str, Any], d: int) -> tuple[np.ndarray, float]:
-    """(R, x_e): the wall's frame (d x d, first row the unit normal n; identity when
-    ``environment.normal`` is empty) and its offset: the wall is n·X = x_e in base task coordinates."""
-    normal = cfg["environment.normal"]
-    R = wall_frame(normal) if len(normal) else np.eye(d)
-    return np.asarray(R, dtype=np.float64), float(cfg["environment.x_e"])
+def wall_geometry(cfg: Mapping[str, Any], d: int) -> tuple[np.ndarray, np.ndarray, float]:
+    """(R, W, x_e): the frame the signals are recorded in (the told wall's, ``controller.normal_nominal``;
+    d x d, identity when empty), the actual wall's frame W (``environment.normal``, first row its unit
+    normal n) and its offset: the wall is n·X = x_e in base task coordinates."""
+
+    def of(normal) -> np.ndarray:
+        return np.asarray(wall_frame(normal) if len(normal) else np.eye(d), dtype=np.float64)
+
+    told = cfg.get("controller.normal_nominal", cfg["environment.normal"])  # (a scenario saved before 0.7)
+    return of(told), of(cfg["environment.normal"]), float(cfg["environment.x_e"])
 
 
 def frame_indices(t: np.ndarray, fps: float, duration_s: float | None, max_frames: int) -> np.ndarray:
@@ -194,7 +198,7 @@ class Scene:
         if d < 2:
             raise ValueError(f"an animation needs a task space of 2 or 3 coordinates, this run has {d}")
         d = P = 3 if d == 6 else d  # a pose task: its position coordinates are drawn
-        self.frame, self.x_e = wall_geometry(cfg, P)
+        self.frame, W, self.x_e = wall_geometry(cfg, P)
         R = self.frame
         # task signals back in base coordinates: X_base = R^T X_wall, i.e. rows X_wall @ R
         self.t = t
@@ -219,7 +223,7 @@ class Scene:
         if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
             lo, hi = -np.ones(d), np.ones(d)
         center = (lo + hi) / 2
-        on_wall = center - (center @ R[0] - self.x_e) * R[0]
+        on_wall = center - (center @ W[0] - self.x_e) * W[0]
         lo, hi = np.minimum(lo, on_wall), np.maximum(hi, on_wall)
         center = (lo + hi) / 2
         size = float(np.max(hi - lo)) or 1.0
@@ -241,7 +245,7 @@ class Scene:
         gs = fig.add_gridspec(2, 1, height_ratios=[4, 1], hspace=0.3, left=0.12, right=0.96, top=0.93, bottom=0.08)
         ax: Any = fig.add_subplot(gs[0], projection="3d" if self.spatial else None)  # an Axes3D in space
         names = _axis_names(robot, d)
-        n_vec = R[0]
+        n_vec = W[0]
         stride = max(1, int(np.ceil(len(t) / 2000)))  # the static and trailing curves: <= 2000 points
         self._dec = np.arange(0, len(t), stride)
         Xr_d = self.X_r[self._dec]
@@ -252,12 +256,12 @@ class Scene:
             from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
             # a patch of the wall around the reference path's shadow on it, half again as wide
-            tan = Xr_d @ R[1:].T
-            tan = tan[np.all(np.isfinite(tan), axis=1)] if np.any(np.isfinite(tan)) else (center @ R[1:].T)[None]
+            tan = Xr_d @ W[1:].T
+            tan = tan[np.all(np.isfinite(tan), axis=1)] if np.any(np.isfinite(tan)) else (center @ W[1:].T)[None]
             t_lo, t_hi = tan.min(axis=0), tan.max(axis=0)
             hw = 0.75 * (t_hi - t_lo) + 0.05 * size
-            c = self.x_e * n_vec + ((t_lo + t_hi) / 2) @ R[1:]
-            u, v = R[1] * hw[0], R[2] * hw[1]
+            c = self.x_e * n_vec + ((t_lo + t_hi) / 2) @ W[1:]
+            u, v = W[1] * hw[0], W[2] * hw[1]
             patch = Poly3DCollection(
                 [[c - u - v, c + u - v, c + u + v, c - u + v]], facecolor="0.6", edgecolor="0.4", alpha=0.25, linewidths=0.8, label="wall"
             )

@@ -281,10 +281,10 @@ def _fig_workspace(sig, ctx):
         if ctx["t_div"] is not None:
             x_last = X[len(ok) - 1 - int(np.argmax(ok[::-1]))]
             ax.plot(*x_last, "x", color=_C_ACT, ms=7, label="last finite sample")
-    if ctx["x_e"] is not None and np.array_equal(ctx["frame"], np.eye(2)):
+    if ctx["x_e"] is not None and np.array_equal(ctx["wall"], np.eye(2)):
         ax.axvline(ctx["x_e"], color="0.4", lw=1.4, ls="-.", label=f"wall $x_e$ = {ctx['x_e']:g} m")
     elif ctx["x_e"] is not None:
-        nv = ctx["frame"][0]
+        nv = ctx["wall"][0]
         c = ctx["x_e"] * nv
         tang = np.array([-nv[1], nv[0]])
         lim = np.nanmax(np.abs(np.concatenate([Xr, X]))) if np.isfinite(X).any() else 2.0
@@ -323,7 +323,7 @@ def _fig_workspace_3d(sig, ctx):
     if ok.any():
         ax.plot(*X[np.argmax(ok)], "o", color=_C_ACT, ms=4, label="start")
     if ctx["x_e"] is not None and ok.any():
-        nv, u, v = R[0, :3], R[1, :3], R[2, :3]
+        nv, u, v = ctx["wall"][0, :3], ctx["wall"][1, :3], ctx["wall"][2, :3]
         P = np.concatenate([Xr[np.isfinite(Xr).all(axis=1)], X[ok]])
         c = P.mean(axis=0)
         c = c - (c @ nv - ctx["x_e"]) * nv
@@ -382,13 +382,16 @@ def build_figures(sig: dict, weights: dict, cfg: dict, *, case: str = "case1", f
     variant = variant_name(cfg)
     x_e = cfg.get("environment.x_e")
     d = sig["X"].shape[1]
-    normal = cfg.get("environment.normal") or []
-    frame = wall_frame(normal) if normal else np.eye(d)
+    told = cfg.get("controller.normal_nominal", cfg.get("environment.normal")) or []  # the frame the signals are in
+    frame = wall_frame(told) if told else np.eye(d)
     framed = not np.array_equal(frame, np.eye(d))
+    normal = cfg.get("environment.normal") or []  # the actual wall's
+    wall = wall_frame(normal) if normal else np.eye(d)
     ctx = {
         # the task axes as recorded: the wall's frame (n = its normal, t1, t2 along it) if it is turned
         "axes": _axis_names(d, framed),
         "frame": frame,
+        "wall": wall,
         "t_div": t_div,
         "x_e": None if x_e is None else float(x_e),
         "motor_model": bool(cfg.get("fixes.observer_motor_model", True)),

@@ -51,6 +51,15 @@ def summary_markdown(s: dict) -> str:
         "|---|---:|",
         *[f"| {k.replace('_', ' ')} | {v} |" for k, v in s["failure_reasons"].items()],
         "",
+        *(
+            [
+                f"**{r['runs']} runs ask for no contact**: their reference stays short of the drawn wall "
+                f"({r['succeeded']} of them succeeded); {r['text']}.",
+                "",
+            ]
+            if (r := s.get("reference_short_of_wall", {})).get("runs")
+            else []
+        ),
         f"Metrics over {s['metrics_over']}:",
         "",
         "| metric | unit | n | median | p95 | max |",

@@ -24,8 +24,8 @@ import jax.numpy as jnp
 from ..control.baselines import ForcePI, HighGainObserver, HybridPI, ImpedanceCT
 from ..control.controller import ANIC
 from ..control.observer import NAO
-from ..world.contact import Edged, Environment, HuntCrossley, KelvinVoigt
-from .parts import Nominal, arr, layer, rbf
+from ..world.contact import Edged, Environment, HuntCrossley, KelvinVoigt, Tilted
+from .parts import Nominal, arr, layer, rbf, wall_rotation
 from .registry import CONTROLLERS, ENVIRONMENTS, OBSERVERS, ControllerEntry, EnvironmentEntry, Keys, ObserverEntry
 from .schema import FIXES, Field, _pos
 
@@ -314,6 +314,9 @@ def environment(cfg: Any) -> Environment:
     env = entry.make(Keys(cfg, entry.reads, f"environment model {entry.name!r}"))
     if cfg["environment.edge_t1"]:
         env = Edged(env, arr(cfg["environment.edge_t1"][0]), arr(cfg["environment.edge_width"]))
+    R = wall_rotation(cfg)
+    if R is not None:  # the wall turned against the one the controllers are told of (the loop's frame)
+        env = Tilted(env, arr(R))
     return env
 
 

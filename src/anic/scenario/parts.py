@@ -26,7 +26,7 @@ from ..world.robots.base import Armature, Framed, wall_frame
 from ..world.robots.planar2 import Planar2
 from ..world.robots.pose import PoseTask
 from ..world.sensors import ActuatorParams, SensorParams
-from .arm import is_pose, robot_chain, task_model
+from .arm import is_pose, robot_chain, task_dim, task_model
 
 __all__ = [
     "Nominal",
@@ -35,6 +35,7 @@ __all__ = [
     "arr",
     "disturbance",
     "frame",
+    "wall_rotation",
     "layer",
     "motor",
     "nominal",
@@ -53,9 +54,10 @@ def arr(x: Any) -> np.ndarray:
     return np.asarray(x, dtype=np.float64)
 
 
-def frame(cfg: Cfg) -> np.ndarray | None:
-    """The wall's frame (``environment.normal`` as its first row), or None for the first task axis."""
-    normal = cfg["environment.normal"]
+def frame(cfg: Cfg, key: str = "controller.normal_nominal") -> np.ndarray | None:
+    """The frame the loop works in: the told wall's (``controller.normal_nominal`` as its first row), or None
+    for the first task axis. ``key="environment.normal"``: the actual wall's frame."""
+    normal = cfg[key]
     if not normal:
         return None
     R = wall_frame(normal)
@@ -64,6 +66,17 @@ def frame(cfg: Cfg) -> np.ndarray | None:
     if is_pose(cfg):  # position and rotation vector turn alike
         return np.block([[R, np.zeros((3, 3))], [np.zeros((3, 3)), R]])
     return R
+
+
+def wall_rotation(cfg: Cfg) -> np.ndarray | None:
+    """R = R_wall R_toldᵀ: the actual wall's frame seen from the loop's (:func:`frame`), or None when the
+    actual wall is the told one (:class:`anic.world.contact.Tilted`)."""
+    told, wall = frame(cfg), frame(cfg, "environment.normal")
+    if told is None and wall is None:
+        return None
+    d = task_dim(cfg)
+    R = (np.eye(d) if wall is None else wall) @ (np.eye(d) if told is None else told).T
+    return None if np.allclose(R, np.eye(d), rtol=0.0, atol=1e-15) else R
 
 
 def arm(cfg: Cfg, prefix: str = "plant.nominal"):

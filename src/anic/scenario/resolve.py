@@ -33,12 +33,14 @@ __all__ = ["NOMINAL_WALL", "apply_overrides", "load_scenario", "parse_override",
 #: What the controllers are told of the wall, when the scenario does not set it: the wall as written
 #: (a Monte Carlo draw of the actual keys does not move it), its stiffness the contact model's tangent
 #: stiffness where it holds F_d (K_e itself for a Kelvin–Voigt wall).
-NOMINAL_WALL = ("controller.x_e_nominal", "controller.K_e_nominal")
+NOMINAL_WALL = ("controller.x_e_nominal", "controller.K_e_nominal", "controller.normal_nominal")
 
 
 def _nominal_wall(cfg: dict[str, Any], written: set[str]) -> None:
     if "controller.x_e_nominal" not in written:
         cfg["controller.x_e_nominal"] = cfg["environment.x_e"]
+    if "controller.normal_nominal" not in written:
+        cfg["controller.normal_nominal"] = list(cfg["environment.normal"])
     if "controller.K_e_nominal" not in written:
         F = max(cfg["force.F_d"], 1.0)
         cfg["controller.K_e_nominal"] = float(environment(cfg).stiffness_at(F))
@@ -223,16 +225,17 @@ def _check_sizes_per_joint(cfg: dict[str, Any]) -> None:
             "plant.actual.mass_scale",
             f"must have {n} factors, one per moving link of {arm} (or be empty), got {cfg['plant.actual.mass_scale']!r}",
         )
-    normal = cfg["environment.normal"]
-    if normal and (len(normal) != nd or not math.hypot(*normal) > 1e-9):
-        raise ConfigError(
-            "environment.normal",
-            f"must be a nonzero vector of {nd} numbers (one per {'position' if pose else 'task'} axis) or empty, got {normal!r}",
-        )
-    if normal:  # a direction: stored at unit length, so that config.toml and `anic config` show the one used
-        size = math.hypot(*normal)
-        if size != 1.0:
-            cfg["environment.normal"] = [x / size for x in normal]
+    for key in ("environment.normal", "controller.normal_nominal"):
+        normal = cfg[key]
+        if normal and (len(normal) != nd or not math.hypot(*normal) > 1e-9):
+            raise ConfigError(
+                key,
+                f"must be a nonzero vector of {nd} numbers (one per {'position' if pose else 'task'} axis) or empty, got {normal!r}",
+            )
+        if normal:  # a direction: stored at unit length, so that config.toml and `anic config` show the one used
+            size = math.hypot(*normal)
+            if size != 1.0:
+                cfg[key] = [x / size for x in normal]
     if cfg["reference.path"] == "plane_circle":
         c = cfg["reference.plane_circle.center"]
         if len(c) != n and not (pose and len(c) == 3):

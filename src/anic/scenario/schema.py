@@ -355,6 +355,14 @@ SCHEMA: dict[str, Field] = {
         "environment.x_e as written (before any Monte Carlo draw)",
         None,
     ),
+    "controller.normal_nominal": Field(
+        [],
+        "-",
+        "the wall normal every controller is told, and the frame the loop works in (n, t1, t2; the plant's wall is "
+        "environment.normal); when the scenario does not set it, environment.normal as written (before any Monte Carlo draw); "
+        "empty: the first task axis; stored at unit length",
+        None,
+    ),
     "controller.tau_stiffness": Field(
         0.05,
         "s",

@@ -23,9 +23,11 @@ from dataclasses import dataclass
 from typing import Any
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
+from ..control.reference import position_velocity
 from ..engine import Model, simulate_metrics_batch
 from ..errors import ArgumentError, ConfigError
 from ..metrics import ONLINE_KEYS
@@ -41,6 +43,7 @@ __all__ = [
     "limit_problem",
     "mesh",
     "prepare",
+    "reference_depth",
     "result_row",
     "simulate",
     "stack",
@@ -68,6 +71,25 @@ class Draw:
     @property
     def reason(self) -> str:
         return "" if self.error is None else str(self.error)
+
+
+#: the reference is checked every REFERENCE_CHECK_EVERY samples by :func:`reference_depth`
+REFERENCE_CHECK_EVERY = 10
+
+
+@jax.jit
+def _reference_depth(m: Model):
+    t = jnp.arange(0, m.n_steps, REFERENCE_CHECK_EVERY) * m.dt
+    X_r = jax.vmap(lambda s: position_velocity(m.reference, s)[0])(t)
+    return jnp.max(jax.vmap(m.plant.environment.penetration)(X_r))
+
+
+def reference_depth(m: Model) -> float:
+    """How far the reference goes past the *actual* surface, at its deepest [m] (every 10th sample):
+    max_t p(X_r(t)), p the plant's penetration along the actual wall's normal. A study reads it to say
+    when a drawn wall is out of the reference's reach (the run then asks for no contact at all); no
+    controller sees it."""
+    return float(_reference_depth(m))
 
 
 def limit_problem(cfg: Mapping[str, Any], overrides: Mapping[str, Any]) -> ConfigError | None:

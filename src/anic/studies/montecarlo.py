@@ -41,7 +41,7 @@ from ..metrics import METRICS, ONLINE_KEYS, regulation_problems
 from ..results.montecarlo_report import make_figures, summary_markdown
 from ..scenario.resolve import resolve, to_toml
 from ..scenario.specs import Spec, parameter_columns, parse_spec
-from .batch import Draw, check_draws, invalid_row, mesh, prepare, simulate
+from .batch import Draw, check_draws, invalid_row, mesh, prepare, reference_depth, simulate
 from .progress import Progress
 from .store import atomic_write, check_dir, config_digest, jax_version, json_default, read_parquet, wilson, write_parquet
 
@@ -104,7 +104,21 @@ def run_chunk(study: dict, c: int, draws: dict[int, Draw] | None = None) -> list
     lanes = [draws[i].model if i in draws else None for g in groups for i in range(g * W, (g + 1) * W)]
     rows = simulate(lanes, W, mesh(study.get("devices", 1)))
     by_run = {i: row for i, row in zip((i for g in groups for i in range(g * W, (g + 1) * W)), rows) if row is not None}
-    return [{"run": i, **(by_run[i] if i in by_run else invalid_row(d.reason)), "params": d.params} for i, d in draws.items()]
+    F_on = float(study["base"]["controller.contact_force_on"])
+    return [
+        {"run": i, **(by_run[i] if i in by_run else invalid_row(d.reason)), **_reach(d, F_on), "params": d.params} for i, d in draws.items()
+    ]
+
+
+def _reach(d: Draw, F_on: float) -> dict:
+    """``reference_depth_m`` (:func:`anic.studies.batch.reference_depth`) and ``reference_reaches_wall``: whether
+    the reference goes past the drawn wall at least as deep as that wall holds the contact threshold F_on
+    (``controller.contact_force_on``) statically: a run whose reference stays short of it asks for a contact
+    no force-triggered mode rule sees, and its force is not verified (no contact window)."""
+    if d.model is None:
+        return {"reference_depth_m": math.nan, "reference_reaches_wall": False}
+    depth = reference_depth(d.model)
+    return {"reference_depth_m": depth, "reference_reaches_wall": bool(depth >= d.model.plant.environment.static_penetration(F_on))}
 
 
 # --------------------------------------------------------------------------- success and summary
@@ -151,6 +165,7 @@ def summarize(
         "force_above_threshold": sum(r["rms_force_err_contact_N"] > force_N for r in ok),
         "not_regulating": sum(bool(regulation_problems(r, voltage_plausible, voltage_limit)) for r in ok),
     }
+    short = [r for r in rows if r["status"] != "invalid" and not r.get("reference_reaches_wall", True)]
     lo, hi = wilson(k, n)
     metrics = {}
     for key in ONLINE_KEYS:
@@ -183,6 +198,12 @@ def summarize(
         },
         "status": status,
         "failure_reasons": reasons,
+        "reference_short_of_wall": {
+            "runs": len(short),
+            "succeeded": sum(success_of(r, pos_m, force_N) for r in short),
+            "text": "runs whose reference never goes past the drawn wall as deep as that wall holds controller.contact_force_on: "
+            "they ask for no contact a force-triggered mode rule can see (reference_depth_m, reference_reaches_wall in runs.parquet)",
+        },
         "invalid_reasons": invalid_reasons,
         "metrics_over": "runs with status ok (valid, not diverged); NaN (empty window) values left out, n says how many are left",
         "metrics": metrics,
@@ -213,7 +234,18 @@ def _write_chunk(out: Path, c: int, defn_hash: str, rows: list[dict]) -> None:
 
 
 def _columns_of(param_cols: list[str]) -> list[str]:
-    return ["run", "success", "status", "diverged", "diverged_at_s", *ONLINE_KEYS, *param_cols, "error"]
+    return [
+        "run",
+        "success",
+        "status",
+        "diverged",
+        "diverged_at_s",
+        *ONLINE_KEYS,
+        "reference_depth_m",
+        "reference_reaches_wall",
+        *param_cols,
+        "error",
+    ]
 
 
 def _table_values(rows: list[dict], succ: list[bool], param_cols: list[str]) -> dict[str, list]:
@@ -455,6 +487,13 @@ def _finish(out: Path, rows, base, specs, definition, wall, n_run_chunks, figure
         say(
             f"montecarlo: {nr} of {len(rows)} runs did not diverge but do NOT REGULATE (a force error above the desired force, "
             "or an implausible voltage; summary.md's failure reasons)"
+        )
+    short = summary["reference_short_of_wall"]["runs"]
+    if short:
+        say(
+            f"montecarlo: in {short} of {len(rows)} runs the reference stays SHORT OF THE DRAWN WALL (less deep past it than "
+            "the wall holds controller.contact_force_on): those runs ask for no contact, and fail when the criterion needs one; "
+            "narrow the environment draws or take the reference deeper (runs.parquet: reference_depth_m)"
         )
     bad = summary["status"]["invalid"]
     if bad:
