@@ -2,6 +2,7 @@
 
     python docs/make_contact.py            # every controller, Cases 1 and 2
     python docs/make_contact.py --quick    # the ANIC only, Case 1 (~5 min)
+    python docs/make_contact.py --puma3    # the n-joint table: puma3 on damped, soft, stiff tables (~3 min)
 
 Controllers (ANIC with D28/D29, the 0.5 scheme, and the baselines) x environments (Case 1 / Case 2,
 50 s each): Kelvin-Voigt walls K_e 200 N/m ... 100 kN/m x B_e 0 ... 500 N s/m, Hunt-Crossley walls
@@ -64,6 +65,89 @@ def environments():
         for dx in (-0.03, 0.03):
             out.append((f"x_e{dx * 100:+.0f}cm K={K:g}", {"environment.x_e": 1.3 + dx, "environment.K_e": K}))
     return out
+
+
+#: puma3 (three joints, a table below the arm, F_d = 20 N) on tables of other stiffness, damping, model and
+#: friction; told its preset's table (z = 0.08 m, 2000 N/m)
+PUMA_TOLD = {"controller.x_e_nominal": -0.08, "controller.K_e_nominal": 2000.0}
+PUMA_CONTROLLERS = ("anic", "anic (0.5 scheme)", "force_pi")
+
+
+def puma_environments():
+    out = []
+    for K in (500.0, 2000.0, 20000.0):
+        for B in (0.0, 50.0, 150.0, 500.0):
+            out.append((f"KV K={K:g} B={B:g}", {"environment.K_e": K, "environment.B_e": B}))
+    K = HC_K[1]
+    out.append(
+        (
+            f"HC K={K:.3g} B=1K",
+            {"environment.model": "hunt_crossley", "environment.exponent": 1.5, "environment.K_e": K, "environment.B_e": K},
+        )
+    )
+    out.append(("mu=0.3 K=2000", {"environment.mu": 0.3, "environment.K_e": 2000.0}))
+    for dz in (-0.005, 0.005):
+        out.append((f"table {dz * 1e3:+.0f} mm K=2000", {"environment.x_e": -0.08 - dz}))
+    return out
+
+
+def puma_sweep():
+    rows, envs, t0 = [], puma_environments(), time.perf_counter()
+    for ctrl in PUMA_CONTROLLERS:
+        for name, env in envs:
+            m = anic.run("puma3", {**PUMA_TOLD, **CONTROLLERS[ctrl], **env}).metrics
+            keep = ("diverged", "rms_force_err_contact_N", "max_abs_voltage_V", "rms_pos_err_free_m", "contact_entries")
+            rows.append({"controller": ctrl, "case": "puma3", "env": name, **{k: m[k] for k in keep}, "pass": puma_passes(m)})
+            f = m["rms_force_err_contact_N"]
+            print(
+                f"[{time.perf_counter() - t0:.0f} s] {ctrl:18s} puma3 {name:22s} {f if f is None else round(f, 3)} N",
+                file=sys.stderr,
+                flush=True,
+            )
+    return rows
+
+
+#: puma3's own bounds (the preset's study criterion): force RMS <= 1.5 N, free space <= 10 mm; and <= 300 V
+PUMA_BOUNDS = {"force_N": 1.5, "voltage_V": 300.0, "free_m": 0.01}
+
+
+def puma_passes(m):
+    f, p = m["rms_force_err_contact_N"], m["rms_pos_err_free_m"]
+    return (
+        not m["diverged"]
+        and f is not None
+        and f <= PUMA_BOUNDS["force_N"]
+        and m["max_abs_voltage_V"] <= PUMA_BOUNDS["voltage_V"]
+        and p is not None
+        and p <= PUMA_BOUNDS["free_m"]
+    )
+
+
+def puma_table(rows):
+    ctrls = list(dict.fromkeys(r["controller"] for r in rows))
+    lines = [
+        f"Cells: RMS force error in contact [N] / max |u| after 1 s [V]; **bold**: passes puma3's bounds (force <= "
+        f"{PUMA_BOUNDS['force_N']:g} N, free space <= {PUMA_BOUNDS['free_m'] * 1e3:g} mm, |u| <= {PUMA_BOUNDS['voltage_V']:g} V). "
+        "Every controller is told the preset's table (z = 0.08 m, 2000 N/m).",
+        "",
+        "| table | " + " | ".join(ctrls) + " |",
+        "|---|" + "---|" * len(ctrls),
+    ]
+    for env in dict.fromkeys(r["env"] for r in rows):
+        cells = [next((_cell(r) for r in rows if r["env"] == env and r["controller"] == c), "") for c in ctrls]
+        lines.append(f"| {env} | " + " | ".join(cells) + " |")
+    lines += ["", "| controller | passes |", "|---|---|"]
+    for c in ctrls:
+        sel = [r for r in rows if r["controller"] == c]
+        lines.append(f"| {c} | {sum(r['pass'] for r in sel)}/{len(sel)} |")
+    return "\n".join(lines)
+
+
+def _splice(tag: str, body: str) -> None:
+    text = PAGE.read_text()
+    head, rest = text.split(f"<!-- {tag}:begin -->")
+    _, tail = rest.split(f"<!-- {tag}:end -->")
+    PAGE.write_text(head + f"<!-- {tag}:begin -->\n" + body + f"\n<!-- {tag}:end -->" + tail)
 
 
 def passes(m):
@@ -174,8 +258,20 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="the ANIC on Case 1 only; the page is not rewritten")
     ap.add_argument("--from-json", action="store_true", help="rewrite the page and figures from the stored rows")
+    ap.add_argument("--puma3", action="store_true", help="only the puma3 table (~3 min; rows in docs/figures/contact/puma3.json)")
     a = ap.parse_args(argv)
     OUT.mkdir(parents=True, exist_ok=True)
+    if a.puma3:
+        pstore = OUT / "puma3.json"
+        if a.from_json:
+            prow = json.loads(pstore.read_text())["rows"]
+            for r in prow:
+                r["pass"] = puma_passes(r)
+        else:
+            prow = puma_sweep()
+            pstore.write_text(json.dumps({"anic": anic.__version__, "told": PUMA_TOLD, "bounds": PUMA_BOUNDS, "rows": prow}, indent=1))
+        _splice("contact-puma3", puma_table(prow))
+        return
     store = OUT / "sweep.json"
     if a.from_json:
         rows = json.loads(store.read_text())["rows"]
@@ -189,10 +285,7 @@ def main(argv=None):
             return
         store.write_text(json.dumps({"anic": anic.__version__, "told": TOLD, "bounds": BOUNDS, "rows": rows}, indent=1))
     heatmaps(rows)
-    text = PAGE.read_text()
-    head, rest = text.split("<!-- contact:begin -->")
-    _, tail = rest.split("<!-- contact:end -->")
-    PAGE.write_text(head + "<!-- contact:begin -->\n" + tables(rows) + "\n<!-- contact:end -->" + tail)
+    _splice("contact", tables(rows))
 
 
 if __name__ == "__main__":
