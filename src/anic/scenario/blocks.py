@@ -307,14 +307,16 @@ ENVIRONMENTS.register(
 # --------------------------------------------------------------------------- building from a scenario
 
 
-def environment(cfg: Any) -> Environment:
+def environment(cfg: Any, turned: bool = True) -> Environment:
     """The actual environment block of a resolved scenario (``environment.model``), cut off where the
-    surface ends when ``environment.edge_t1`` is set (:class:`~anic.world.contact.Edged`)."""
+    surface ends when ``environment.edge_t1`` is set (:class:`~anic.world.contact.Edged`), turned against
+    the loop's frame when ``environment.normal`` is not ``controller.normal_nominal``
+    (:class:`~anic.world.contact.Tilted`; ``turned=False``: in its own frame, e.g. for its stiffness)."""
     entry = ENVIRONMENTS[cfg["environment.model"]]
     env = entry.make(Keys(cfg, entry.reads, f"environment model {entry.name!r}"))
     if cfg["environment.edge_t1"]:
         env = Edged(env, arr(cfg["environment.edge_t1"][0]), arr(cfg["environment.edge_width"]))
-    R = wall_rotation(cfg)
+    R = wall_rotation(cfg) if turned else None
     if R is not None:  # the wall turned against the one the controllers are told of (the loop's frame)
         env = Tilted(env, arr(R))
     return env

@@ -43,7 +43,7 @@ def _nominal_wall(cfg: dict[str, Any], written: set[str]) -> None:
         cfg["controller.normal_nominal"] = list(cfg["environment.normal"])
     if "controller.K_e_nominal" not in written:
         F = max(cfg["force.F_d"], 1.0)
-        cfg["controller.K_e_nominal"] = float(environment(cfg).stiffness_at(F))
+        cfg["controller.K_e_nominal"] = float(environment(cfg, turned=False).stiffness_at(F))  # (the normals are checked later)
 
 
 def variant_overrides(variant: str) -> dict[str, Any]:
