@@ -140,7 +140,7 @@ class RealtimeController:
         ``current`` [A], the measured armature currents, is required by a controller built for a
         current sensor (the baselines: ``model.measured_current``) and refused by the others."""
         F = self._vector("F_e", F_e)
-        if self._frame is not None:  # task axes -> the wall's frame, in which the controller works
+        if self._frame is not None:  # task axes -> the told wall's frame (controller.normal_nominal), in which the controller works
             F = self._frame @ F
         if self.model.measured_current:
             if current is None:
