@@ -55,8 +55,8 @@ def _state(p, rng, contact=(0.0, 0.0), started=1.0, K_hat=5000.0):
 
 
 def _unused_by_the_05_scheme():
-    """The state of D28/D29 (low_time, x_cap, x_s, F_s, F_d_prev, wall_stats), which these tests' scheme never reads."""
-    return (np.array(0.0), np.array(ctrl.NO_CAP), np.array(0.0), np.array(0.0), np.array(0.0), np.zeros(5))
+    """The state of D28/D29 (low_time, x_cap, x_s, F_s, F_d_prev, wall_stats, F_prev), which these tests' scheme never reads."""
+    return (np.array(0.0), np.array(ctrl.NO_CAP), np.array(0.0), np.array(0.0), np.array(0.0), np.zeros(5), np.zeros(2), np.zeros(5))
 
 
 def _settled(p, s, inputs, **flags):

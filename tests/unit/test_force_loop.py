@@ -76,28 +76,46 @@ def _hand_normal(p, s, X_r, dX_r, F_d, q, x2h, x3h, F_e):
     K_w, B_w = max(K_w, 0.05 * P["wall"]["K_e"]), max(B_w, 0.0)
     G, c, zeta, beta, kappa = P["force_gain"], P["force_feedthrough"], P["damping_ratio"], P["damping_credit"], P["integral_ratio"]
     g = 1.0 + G - c
-    K_n = np.clip(2 * zeta * np.sqrt(g * K_w * m_n) - beta * g * B_w, P["K_contact"], P["K_c1"][0])  # (D28b)
+    fp, pp, _, mF, mP = S["push_stats"]  # (D28g) the push feedthrough and the raised floor
+    g_hat = min(P["push_following"] * np.clip((fp - mF * mP) / (pp - mP * mP + ctrl.PUSH_PRIOR), 0.0, 1.0), ctrl.G_HAT_MAX)
+    K_floor = min(P["K_contact"] * (1 + (g - 1) * g_hat) / (1 - g_hat), P["K_c1"][0])
+    K_n = np.clip(2 * zeta * np.sqrt(g * K_w * m_n) - beta * g * B_w, K_floor, P["K_c1"][0])  # (D28b)
     F_ref = F_d[0] + S["f_offset"][0]
-    e_f = F_ref - F_e[0]
-    w = np.clip(F_e[0] / P["F_on"], 0.0, 1.0)
+    F1, F2 = S["F_prev"]
+    F_n = (F_e[0] + 2 * F1 + F2) / 4  # (D28f) the binomial mean of three samples
+    e_f = F_ref - F_n
+    w = np.clip(F_n / P["F_on"], 0.0, 1.0)
     I = S["f_int"][0] + DT * kappa * K_n * g / m_n * w * e_f  # (D28c)
     v_ff = P["force_rate_ff"] * (F_d[0] - S["F_d_prev"]) / DT / K_w
     return dict(
         K_n=K_n,
         I=I,
         z1=w * (v_ff - dXh[0] + (G * e_f + I) / K_n) + (1 - w) * (P["v_search"] - dXh[0]),  # (D28d)
-        fed=c * F_e[0] + (1 - c) * F_ref,  # (D28e)
+        fed=c * F_n + (1 - c) * F_ref,  # (D28e)
     )
 
 
-@pytest.mark.parametrize("F_e_n", [47.0, 2.0, 0.0])  # pressing; a weak force (the guard fades in); none
-def test_the_normal_channel_in_contact(params, F_e_n):
+@pytest.mark.parametrize(
+    "F_e_n, F_prev, push",
+    [
+        (47.0, (47.0, 47.0), (0.0, 0.0)),  # pressing, a steady force
+        (47.0, (51.0, 44.0), (0.0, 0.0)),  # pressing, the three-sample mean differs from the sample (D28f)
+        (47.0, (47.0, 47.0), (0.9, 1.0)),  # pressing on a contact whose force follows the push, g = 0.9 (D28g)
+        (2.0, (2.0, 2.0), (0.0, 0.0)),  # a weak force (the guard fades in)
+        (0.0, (0.0, 0.0), (0.0, 0.0)),  # none
+    ],
+)
+def test_the_normal_channel_in_contact(params, F_e_n, F_prev, push):
     """ẑ1,n = w (Ḟ_d/K̂ − ẋ + (G e_f + I)/K_n) + (1 − w)(v_search − ẋ), w = min(F_e/F_on, 1), K_n scheduled on
     the wall fit; α's normal force K_n ẑ1,n + c F_e + (1 − c) F_ref, no robust term along the normal."""
     X_r, dX_r, F_d, q, x2h, x3h, F_e = _inputs(params, F_e_n)
     rd = robot_dict(params.robot)
     dXh = jac(rd, q) @ x2h
-    s = _contact_state(params).replace(X_prev=fk(rd, q) - DT * dXh)  # the finite difference equals Jx̂2: no velocity correction
+    s = _contact_state(params).replace(
+        X_prev=fk(rd, q) - DT * dXh,  # the finite difference equals Jx̂2: no velocity correction
+        F_prev=np.array(F_prev),
+        push_stats=np.array([push[0], push[1], 0.0, 0.0, 0.0]),  # cov(δF, δP) = push[0], var δP = push[1]
+    )
     h = _hand_normal(params, s, X_r, dX_r, F_d, q, x2h, x3h, F_e)
     new, u, out = ctrl.step(params, s, X_r, dX_r, F_d, q, x2h, x3h, F_e, DT)
     assert float(out["contact"][0]) == 1.0  # held: lost only after t_lost below F_off
@@ -122,12 +140,44 @@ def test_the_integral_is_bumpless_under_the_schedule(params):
     dXh = jac(rd, q) @ x2h
     outs = []
     for K in (500.0, 50000.0):
-        s = _contact_state(params, K=K, I=4.0).replace(X_prev=fk(rd, q) - DT * dXh)
+        s = _contact_state(params, K=K, I=4.0).replace(X_prev=fk(rd, q) - DT * dXh, F_prev=np.array([F_e[0], F_e[0]]))
         outs.append(_hand_normal(params, s, X_r, dX_r, F_d, q, x2h, x3h, F_e))
         new, _, _ = ctrl.step(params, s, X_r, dX_r, F_d, q, x2h, x3h, F_e, DT)
         assert float(np.asarray(new.f_int)[0]) == pytest.approx(outs[-1]["I"], rel=1e-12)
     assert outs[0]["K_n"] < 0.2 * outs[1]["K_n"]
     assert abs(outs[0]["I"] - outs[1]["I"]) < 0.01  # the same held force, up to one sample's increment
+
+
+def test_the_force_mean_has_no_gain_at_nyquist_and_restarts_at_an_entry(params):
+    """D28f: (F_k + 2 F_(k-1) + F_(k-2))/4 of a sample-to-sample alternation is its mean; at an entry (and the first
+    sample) the history restarts at the entry's force, so that e_f = F_ref - F̄ starts at 0 as the offset makes it."""
+    s = _contact_state(params).replace(F_prev=np.array([40.0, 60.0]))
+    mean, hist = ctrl.force_mean(params, s, np.array([60.0, 0.0]), np.zeros(2))
+    assert float(mean) == pytest.approx(50.0) and np.asarray(hist).tolist() == [60.0, 40.0]
+    mean, hist = ctrl.force_mean(params, s, np.array([173.0, 0.0]), np.array([1.0, 0.0]))
+    assert float(mean) == pytest.approx(173.0) and np.asarray(hist).tolist() == [173.0, 173.0]
+    for taps, want in ((1, 60.0), (2, 50.0)):
+        m, _ = ctrl.force_mean(params.replace(force_taps=np.asarray(float(taps))), s, np.array([60.0, 0.0]), np.zeros(2))
+        assert float(m) == pytest.approx(want)
+
+
+@pytest.mark.parametrize("d", [0.0, 0.5, 0.9])
+def test_the_push_feedthrough_estimate(params, d):
+    """D28g: ĝ = cov(δF_k, δP_(k-1)) / var(δP) recovers d where the force follows the push within a sample
+    (F_k = d P_(k-1) + a spring's slow force), and a common ramp of force and push (an entry's) reads as 0."""
+    rng = np.random.default_rng(3)
+    s = _contact_state(params).replace(push_stats=np.zeros(5), F_prev=np.array([50.0, 50.0]), s_prev=np.array([50.0, 0.0]))
+    F_prev, P_prev = 50.0, 50.0
+    for k in range(2000):
+        P = 50.0 + 0.01 * k + rng.standard_normal()  # the push: a ramp and a sample-to-sample spread
+        F = d * P_prev + (1 - d) * (50.0 + 0.01 * k)  # the force one sample later
+        s = s.replace(
+            push_stats=ctrl._push_stats_update(params, s, np.array([F, 0.0]), np.array([True, False]), np.zeros(2), DT),
+            F_prev=np.array([F, F_prev]),
+            s_prev=np.array([P, 0.0]),
+        )
+        F_prev, P_prev = F, P
+    assert float(ctrl.push_feedthrough(params, s)) == pytest.approx(d, abs=0.05)
 
 
 def test_the_old_loop_is_the_05_scheme(params):

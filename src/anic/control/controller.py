@@ -85,6 +85,8 @@ class ANIC(Controller):
     contact_integral: Scalar = 10.0  # k_f when κ = 0 [1/s]
     force_rate_ff: Scalar = 1.0  # share of the wall's admittance velocity Ḟ_d / K̂_e fed forward in ẑ1,n [-]
     tau_force_ramp: Scalar = 0.1  # decay time of the force-reference offset after an entry (D7's τ_F under D28) [s]
+    push_following: Scalar = 1.0  # share of ĝ (push feedthrough) raising K_n's floor to K_contact (1 + P_f ĝ)/(1 − ĝ) (D28g) [-]
+    force_taps: Scalar = 3.0  # the normal loop reads the binomial mean of the latest 1, 2, 3 forces: from 2 none at Nyquist (D28f)
     # --- the mode rule of fixes.force_mode_rule (D29) --------------------------------------------------------------
     F_on: Scalar = 5.0  # enter contact at a measured normal force >= F_on [N]
     F_off: Scalar = 1.0  # the force is lost below F_off [N] ...
@@ -146,6 +148,8 @@ class ControllerState(Pytree):
     F_s: Scalar  # the normal force measured there [N]
     F_d_prev: Scalar  # the normal F_d at the previous sample [N]
     wall_stats: Vec  # running means <Δx²>, <Δx v>, <v²>, <Δx ΔF>, <v ΔF> along the normal (fixes.robust_force_loop)
+    F_prev: Vec  # (2,) the measured normal F_e one and two samples back [N] (fixes.robust_force_loop, D28f)
+    push_stats: Vec  # running means <δF δP>, <δP²>, the previous push P, <δF>, <δP> (δ: sample-to-sample; δP one sample earlier) (D28g)
 
 
 #: x_cap when no cap is active (a finite sentinel: the engine treats a non-finite state as divergence) [m]
@@ -187,6 +191,8 @@ def init(p: ANIC, n: int) -> ControllerState:
         s0,
         s0,
         s0,
+        jnp.zeros(5),
+        jnp.zeros(2),
         jnp.zeros(5),
     )
 
@@ -258,12 +264,15 @@ def step(p: ANIC, s: ControllerState, X_r, dX_r, F_d, q, x2h, x3h, F_e, dt):
     else:
         dXc, v_corr = dXh, s.v_corr
     if p.robust_force_loop:
-        K1, z1, F_fed, f_int = _force_loop(p, s, q, E_star, F_ref, F_d, F_e, dX_ref, dXc, K_w, B_w, in_c, entered, dt)
+        F_mean, F_hist = force_mean(p, s, F_e, entered)
+        g_hat = push_feedthrough(p, s)
+        K1, z1, F_fed, f_int = _force_loop(p, s, q, E_star, F_ref, F_d, F_e, F_mean, g_hat, dX_ref, dXc, K_w, B_w, in_c, entered, dt)
         z1_robust = jnp.where(
             in_c, 0.0, z1
         )  # the robust term acts along the free directions only (the normal is the only constrained axis)
     else:
         f_int = jnp.where(in_c & (entered < 0.5), s.f_int + dt * (F_ref - F_e), 0.0) if p.stiffness_adaptation else s.f_int
+        F_hist, push = s.F_prev, s.push_stats
         Lam = jnp.where(in_c, p.Lambda_contact * scale, p.Lambda_free)
         z1 = (dX_ref - dXc) + Lam * (E_star + jnp.where(in_c, p.force_integral * f_int, 0.0))
         K1, F_fed, z1_robust = p.K_c1, F_e, z1
@@ -297,6 +306,7 @@ def step(p: ANIC, s: ControllerState, X_r, dX_r, F_d, q, x2h, x3h, F_e, dt):
         k_num, k_den = s.k_num, s.k_den
         x_s, F_s = _touch_point(p, s, X, F_e)
         stats = _wall_stats_update(p, s, X, dXc, F_e, in_c, dt)
+        push = _push_stats_update(p, s, F_e, in_c, entered, dt)
         tau_F = p.tau_force_ramp
     else:
         k_num, k_den = _stiffness_update(p, s, X, F_e, dt)
@@ -322,6 +332,8 @@ def step(p: ANIC, s: ControllerState, X_r, dX_r, F_d, q, x2h, x3h, F_e, dt):
         F_s,
         F_d[0],
         stats,
+        F_hist,
+        push,
     )
     out = dict(
         z1=z1,
@@ -340,7 +352,49 @@ def step(p: ANIC, s: ControllerState, X_r, dX_r, F_d, q, x2h, x3h, F_e, dt):
     return new, u, out
 
 
-def _force_loop(p: ANIC, s: ControllerState, q, E_star, F_ref, F_d, F_e, dX_ref, dXc, K_w, B_w, in_c, entered, dt):
+def force_mean(p: ANIC, s: ControllerState, F_e, entered):
+    """D28f: the normal force the loop reads, the binomial mean of the latest ``force_taps`` (1, 2, 3) measured
+    normal forces, restarted at the first sample and at an entry (as the force reference's offset is);
+    ``(mean [N], the history to keep)``. From two taps it has no gain at the Nyquist frequency, where a contact
+    whose force follows the push closes its loop through the current loop's overshoot."""
+    fresh = (s.started < 0.5) | (entered[0] > 0.5)
+    F0 = F_e[0]
+    F1, F2 = (jnp.where(fresh, F0, s.F_prev[i]) for i in (0, 1))
+    mean = jnp.where(p.force_taps >= 2.5, 0.25 * (F0 + 2.0 * F1 + F2), jnp.where(p.force_taps >= 1.5, 0.5 * (F0 + F1), F0))
+    return mean, jnp.stack([F0, F1])
+
+
+#: prior weight of ĝ = 0 in the push-feedthrough estimate, as a squared push increment [N²] (D28g)
+PUSH_PRIOR = 1.0e-2
+
+#: ĝ is held below this in K_n's push-following factor (1 + P_f ĝ)/(1 − ĝ) [-] (D28g)
+G_HAT_MAX = 0.98
+
+
+def push_feedthrough(p: ANIC, s: ControllerState) -> Scalar:
+    """D28g: ĝ in [0, 1], the share of a change of the commanded normal push that the measured force shows one
+    sample later, cov(δF_k, δP_(k−1)) / (var δP + PUSH_PRIOR) (covariances: an entry's ramp moves both without any
+    feedthrough): ≈ 0 on a spring (its force moves with the position, two integrations of the push away),
+    ≈ B_e dt/m_n on a damper, ≈ MuJoCo's impedance d on its soft constraint."""
+    fp, pp, _, mF, mP = (s.push_stats[i] for i in range(5))
+    return jnp.clip((fp - mF * mP) / (pp - mP * mP + PUSH_PRIOR), 0.0, 1.0)
+
+
+def _push_stats_update(p: ANIC, s: ControllerState, F_e, in_c, entered, dt):
+    """Running means (τ_K) of δF_k δP_(k−1) and δP_(k−1)², δF_k = F_k − F_(k−1) the measured normal force's step
+    and δP_(k−1) = P_(k−1) − P_(k−2) the commanded normal push's (P = K_n ẑ1 + Ŵ1ᵀφ1 + fed force, s_prev), while in
+    contact and pressing, not at an entry (the push jumps there), and of δF_k and δP_(k−1); held otherwise.
+    Slot 2 keeps P_(k−1)."""
+    dF = F_e[0] - s.F_prev[0]
+    dP = s.s_prev[0] - s.push_stats[2]
+    on = in_c[0] & (F_e[0] >= p.F_off) & (s.F_prev[0] >= p.F_off) & (entered[0] < 0.5) & (s.started > 0.5)
+    a = dt / p.tau_stiffness
+    new = jnp.stack([dF * dP, dP * dP, s.s_prev[0], dF, dP])
+    upd = jnp.where(on, s.push_stats + a * (new - s.push_stats), s.push_stats)
+    return upd.at[2].set(s.s_prev[0])
+
+
+def _force_loop(p: ANIC, s: ControllerState, q, E_star, F_ref, F_d, F_e, F_mean, g_hat, dX_ref, dXc, K_w, B_w, in_c, entered, dt):
     """D28 along the wall normal in contact (module docstring): ``(K1, ẑ1, fed force, I)`` with K1 = K_c1
     but K_n on the normal, ẑ1 the sliding variable with the normal force law (D28d), the fed force
     c F_e + (1 - c) F_ref on the normal (F_e elsewhere, D28e) and I the force integral [N] (D28c). Off
@@ -348,11 +402,16 @@ def _force_loop(p: ANIC, s: ControllerState, q, E_star, F_ref, F_d, F_e, dX_ref,
     nc = in_c & (constrained_axes(F_e) > 0.5)
     m_n = normal_mass(p.robot, q)
     gain = 1.0 + p.force_gain - p.force_feedthrough  # 1 + P_f: per K_e and B_e, the stiffness and damping the loop closes over
-    K_sched = jnp.clip(2.0 * p.damping_ratio * jnp.sqrt(gain * K_w * m_n) - p.damping_credit * gain * B_w, p.K_contact, p.K_c1[0])
+    # D28g: through a contact whose force follows the push (feedthrough g) the arm's own normal motion sees only
+    # (1 − g)/(1 + P_f g) of K_n: the floor K_contact is raised by the inverse, so that the arm keeps that damping
+    g = jnp.minimum(p.push_following * g_hat, G_HAT_MAX)
+    K_floor = jnp.minimum(p.K_contact * (1.0 + (gain - 1.0) * g) / (1.0 - g), p.K_c1[0])
+    K_sched = jnp.clip(2.0 * p.damping_ratio * jnp.sqrt(gain * K_w * m_n) - p.damping_credit * gain * B_w, K_floor, p.K_c1[0])
     K_n = jnp.where(p.damping_ratio > 0, K_sched, p.K_contact)
     Gk = jnp.where(p.integral_ratio > 0, p.integral_ratio * K_n * gain / m_n, p.force_gain * p.contact_integral)
-    e_f = F_ref - F_e
-    w_f = jnp.clip(F_e / p.F_on, 0.0, 1.0)  # 1 while pressing at least F_on, 0 without force
+    F_n = jnp.asarray(F_e).at[0].set(F_mean)
+    e_f = F_ref - F_n
+    w_f = jnp.clip(F_n / p.F_on, 0.0, 1.0)  # 1 while pressing at least F_on, 0 without force
     # the integral in newtons, I = ∫ G k_f w_f e_f dt: bumpless when the schedule moves K_n, held without force
     I = jnp.where(nc & (entered < 0.5), s.f_int + dt * Gk * w_f * e_f, 0.0)
     dF_d = jnp.where(s.started > 0.5, (F_d[0] - s.F_d_prev) / dt, 0.0)
@@ -360,7 +419,7 @@ def _force_loop(p: ANIC, s: ControllerState, q, E_star, F_ref, F_d, F_e, dX_ref,
     guard = p.v_search - dXc  # a guarded approach while the force is below F_on (a bounce, a gap, the void)
     z1 = jnp.where(nc, w_f * force_law + (1.0 - w_f) * guard, (dX_ref - dXc) + jnp.where(in_c, p.Lambda_contact, p.Lambda_free) * E_star)
     K1 = jnp.where(nc, K_n, p.K_c1)
-    F_fed = jnp.where(nc, p.force_feedthrough * F_e + (1.0 - p.force_feedthrough) * F_ref, F_e)
+    F_fed = jnp.where(nc, p.force_feedthrough * F_n + (1.0 - p.force_feedthrough) * F_ref, F_e)
     return K1, z1, F_fed, I
 
 

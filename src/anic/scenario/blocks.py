@@ -60,6 +60,8 @@ _ANIC_KEYS = (
     "contact_integral",
     "force_rate_ff",
     "tau_force_ramp",
+    "force_taps",
+    "push_following",
 )
 
 

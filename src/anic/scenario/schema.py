@@ -401,6 +401,18 @@ SCHEMA: dict[str, Field] = {
     "controller.tau_force_ramp": Field(
         0.1, "s", "fixes.robust_force_loop: decay time of the force-reference offset after an entry (controller.tau_force otherwise)", _pos
     ),
+    "controller.force_taps": Field(
+        3,
+        "samples",
+        "fixes.robust_force_loop: the normal force loop reads the binomial mean of the latest 1, 2 or 3 measured normal forces (1: F_e; 2: (F_k + F_k-1)/2; 3: (F_k + 2 F_k-1 + F_k-2)/4): from 2 no gain at the Nyquist frequency (D28f)",
+        lambda v: None if v in (1, 2, 3) else "must be 1, 2 or 3",
+    ),
+    "controller.push_following": Field(
+        1.0,
+        "-",
+        "fixes.robust_force_loop: share of the estimated push feedthrough g_hat (the share of a push step the measured force shows one sample later) that raises the normal damping, K_n = min(K_sched (1 + P_f g)/(1 - g), K_c1) (D28g); 0: off",
+        lambda v: None if 0.0 <= v <= 1.0 else "must be in [0, 1]",
+    ),
     "controller.contact_force_on": Field(
         5.0, "N", "fixes.force_mode_rule: contact is entered at a measured normal force >= this (D29)", _pos
     ),
