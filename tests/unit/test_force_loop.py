@@ -84,7 +84,7 @@ def _hand_normal(p, s, X_r, dX_r, F_d, q, x2h, x3h, F_e):
     F1, F2 = S["F_prev"]
     F_n = (F_e[0] + 2 * F1 + F2) / 4  # (D28f) the binomial mean of three samples
     e_f = F_ref - F_n
-    w = np.clip(F_n / P["F_on"], 0.0, 1.0)
+    w = np.clip(F_e[0] / P["F_on"], 0.0, 1.0)  # the raw force: a loss is not delayed
     I = S["f_int"][0] + DT * kappa * K_n * g / m_n * w * e_f  # (D28c)
     v_ff = P["force_rate_ff"] * (F_d[0] - S["F_d_prev"]) / DT / K_w
     return dict(

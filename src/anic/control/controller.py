@@ -411,7 +411,7 @@ def _force_loop(p: ANIC, s: ControllerState, q, E_star, F_ref, F_d, F_e, F_mean,
     Gk = jnp.where(p.integral_ratio > 0, p.integral_ratio * K_n * gain / m_n, p.force_gain * p.contact_integral)
     F_n = jnp.asarray(F_e).at[0].set(F_mean)
     e_f = F_ref - F_n
-    w_f = jnp.clip(F_n / p.F_on, 0.0, 1.0)  # 1 while pressing at least F_on, 0 without force
+    w_f = jnp.clip(F_e / p.F_on, 0.0, 1.0)  # 1 while pressing at least F_on, 0 without force (the raw force: a loss is not delayed)
     # the integral in newtons, I = ∫ G k_f w_f e_f dt: bumpless when the schedule moves K_n, held without force
     I = jnp.where(nc & (entered < 0.5), s.f_int + dt * Gk * w_f * e_f, 0.0)
     dF_d = jnp.where(s.started > 0.5, (F_d[0] - s.F_d_prev) / dt, 0.0)
