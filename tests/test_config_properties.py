@@ -210,6 +210,8 @@ SAFE = {
     "environment.normal": st.sampled_from([[], [1.0, 0.0], [2.0, 0.0]]),
     "reference.csv.file": st.just(""),
     "controller.force_feedthrough": st.floats(0.0, 1.0),  # a share
+    "controller.push_following": st.floats(0.0, 1.0),  # a share (D28g)
+    "controller.force_taps": st.integers(1, 3),  # 1, 2 or 3 samples (D28f)
     "environment.edge_t1": st.sampled_from([[], [-5.0], [0.0]]),  # [] or one number (a wall that ends, D28)
     "reference.lemniscate.offset": st.tuples(st.floats(0.1, 0.4), st.floats(0.1, 0.5)).map(list),
     # sizes
