@@ -1,7 +1,8 @@
 """Regenerate the contact sweep of docs/contact.md and docs/figures/contact/*.png (~25 min on 2 cores).
 
     python docs/make_contact.py            # every controller, Cases 1 and 2
-    python docs/make_contact.py --quick    # the ANIC only, Case 1 (~5 min)
+    python docs/make_contact.py --quick    # the ANIC only, Case 1 (~1-2 min)
+    python docs/make_contact.py --only anic   # re-run the ANIC rows, keep the others (~3 min)
     python docs/make_contact.py --puma3    # the n-joint table: puma3 on damped, soft, stiff tables (~3 min)
 
 Controllers (ANIC with D28/D29, the 0.5 scheme, and the baselines) x environments (Case 1 / Case 2,
@@ -258,6 +259,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="the ANIC on Case 1 only; the page is not rewritten")
     ap.add_argument("--from-json", action="store_true", help="rewrite the page and figures from the stored rows")
+    ap.add_argument("--only", help="comma-separated controllers to re-run; the others' rows are kept from sweep.json")
     ap.add_argument("--puma3", action="store_true", help="only the puma3 table (~3 min; rows in docs/figures/contact/puma3.json)")
     a = ap.parse_args(argv)
     OUT.mkdir(parents=True, exist_ok=True)
@@ -279,7 +281,17 @@ def main(argv=None):
             r["pass"] = passes(r)
     else:
         ctrls, cases = (["anic"], ["case1"]) if a.quick else (list(CONTROLLERS), ["case1", "case2"])
+        if a.only:
+            ctrls = [c.strip() for c in a.only.split(",")]
+            unknown = [c for c in ctrls if c not in CONTROLLERS]
+            if unknown:
+                sys.exit(f"make_contact.py: --only {unknown}: not among {list(CONTROLLERS)}")
         rows = sweep(ctrls, cases)
+        if a.only:  # keep the other controllers' rows, in the page's controller order
+            kept = [r for r in json.loads(store.read_text())["rows"] if r["controller"] not in ctrls]
+            rows = sorted(kept + rows, key=lambda r: list(CONTROLLERS).index(r["controller"]))
+            for r in rows:  # (the bounds as they are now, for the kept rows too)
+                r["pass"] = passes(r)
         if a.quick:
             print(tables(rows))
             return

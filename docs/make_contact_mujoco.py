@@ -1,4 +1,4 @@
-"""Regenerate the MuJoCo rows of docs/contact.md and docs/figures/contact/mujoco_d.png (~40 s per 50 s run).
+"""Regenerate the MuJoCo rows of docs/contact.md and docs/figures/contact/mujoco_d.png (~40-100 s per 50 s run).
 
     python docs/make_contact_mujoco.py                       # anic, the 0.5 scheme, force_pi, hybrid_pi
     python docs/make_contact_mujoco.py --only anic --from-json
@@ -138,6 +138,7 @@ def main(argv=None):
         rows = json.loads(store.read_text())["rows"]
     else:
         rows = [r for r in old if r["controller"] not in ctrls] + sweep(ctrls)
+    rows = sorted(rows, key=lambda r: list(CONTROLLERS).index(r["controller"]))  # the page's column order
     store.write_text(json.dumps({"anic": anic.__version__, "told": TOLD, "rows": rows}, indent=1))
     figure(rows)
     text = PAGE.read_text()

@@ -251,3 +251,18 @@ def test_closed_loop_against_mujoco_contact():
     for k in ("rms_pos_err_free_m", "rms_force_err_contact_N", "rms_vel_obs_err_rad_s"):
         assert m[k] == pytest.approx(ref[k], rel=0.02), k
     np.testing.assert_allclose(r["signals"]["X"][:3000], run.signals["X"][:3000], atol=1e-6)
+
+
+def test_a_contact_whose_force_follows_the_push_is_regulated_by_d28f_and_d28g():
+    """MuJoCo's soft constraint passes the push into the measured force (f ≈ d P + (1 − d) K δ). 0.6.0's D28 rang
+    at the Nyquist frequency there (9 N on the default contact, 17 N at d = 0.9 over 50 s); with the force read
+    through the binomial mean (D28f) and the damping floor raised by the estimated feedthrough (D28g) it regulates
+    (docs/contact.md). 10 s of Case 1 (one contact), told the paper's wall; without them it fails."""
+    from anic.twin import TwinContact
+
+    c = TwinContact(impedance=0.9)  # (the default contact is regulated alike: docs/contact.md's table)
+    told = {"simulation.duration": 10.0, "controller.x_e_nominal": 1.3, "controller.K_e_nominal": 2000.0}
+    new = closed_loop("case1", told, contact=c)["metrics"]
+    old = closed_loop("case1", {**told, "controller.force_taps": 1, "controller.push_following": 0.0}, contact=c)["metrics"]
+    assert not new["stopped"] and new["rms_force_err_contact_N"] < 1.0 and new["max_abs_voltage_V"] < 300.0, new
+    assert old["rms_force_err_contact_N"] > 3.0, old
