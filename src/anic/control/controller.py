@@ -38,11 +38,12 @@ from __future__ import annotations
 
 from typing import ClassVar
 
+import jax
 import jax.numpy as jnp
 
 from .._pytree import Pytree, pytree, static
 from .._types import Scalar, TaskVec, Vec, Weights
-from ..world.robots.base import RobotModel, inv, norm, task_error
+from ..world.robots.base import RobotModel, inv, matvec, norm, rmatvec, task_error
 from .blocks import ControlInputs, Controller
 from .contact_mode import WallModel, constrained_axes, update_mode, update_mode_measured
 from .rbf import RBF, features, output
@@ -201,6 +202,15 @@ def init(p: ANIC, n: int) -> ControllerState:
 K_PRIOR = 1e-10
 
 
+def one_kernel(*arrays):
+    """The arrays (of one shape), computed together: stacked behind an optimisation barrier, XLA:CPU
+    evaluates them in one kernel, once, where it would otherwise give each its own kernel or recompute
+    them inside every consumer (a layout choice, the values are the same; on CPU the loop's cost is its
+    number and size of kernels, docs/performance.md)."""
+    v = jax.lax.optimization_barrier(jnp.stack(arrays))
+    return tuple(v[i] for i in range(len(arrays)))
+
+
 def stiffness_estimate(p: ANIC, s: ControllerState):
     """K̂_e = (mean(F_e pen) + w0 K_e,nom) / (mean(pen^2) + w0), per task axis [N/m]."""
     return (s.k_num + K_PRIOR * p.wall.K_e) / (s.k_den + K_PRIOR)
@@ -217,10 +227,9 @@ def robust_term(rho, z, eps, boundary_layer: bool):
 def step(p: ANIC, s: ControllerState, X_r, dX_r, F_d, q, x2h, x3h, F_e, dt):
     """One control sample: returns ``(new_state, u [V], outputs)``."""
     r = p.robot
-    X = r.fk(q)
-    J = r.jacobian(q)
+    X, J = jax.lax.optimization_barrier((r.fk(q), r.jacobian(q)))  # computed once, not in each consumer (one_kernel)
     Jinv = inv(J)
-    dXh = J @ x2h
+    dXh = matvec(J, x2h)
 
     low_time, x_cap = s.low_time, s.x_cap
     if p.force_mode_rule:  # D29: the mode from the measured force; after a loss the normal reference is capped
@@ -231,6 +240,7 @@ def step(p: ANIC, s: ControllerState, X_r, dX_r, F_d, q, x2h, x3h, F_e, dt):
         x_cap = jnp.where(lost[0] > 0.5, X[0], x_cap)
         X_r = jnp.where(capped, X, X_r)
         dX_r = jnp.where(capped, p.v_search, dX_r)
+        X_r, dX_r, contact, entered = one_kernel(X_r, dX_r, contact, entered)
     elif p.stiffness_adaptation:
         contact, entered = update_mode(s.contact, F_e, X_r, p.wall, X, dX_r, F_d)
     else:
@@ -281,14 +291,14 @@ def step(p: ANIC, s: ControllerState, X_r, dX_r, F_d, q, x2h, x3h, F_e, dt):
     nn1 = output(s.W1, phi1)
     u_c1 = robust_term(p.rho_c1, z1_robust, p.eps1, p.boundary_layer) if p.robust else jnp.zeros_like(z1)
     s_val = K1 * z1 + nn1 + F_fed
-    alpha = (J.T @ (s_val + u_c1)) / p.K_T
+    alpha = rmatvec(J, s_val + u_c1) / p.K_T
     ds = jnp.where(s.started > 0.5, s.ds + (dt / p.tau_phi) * ((s_val - s.s_prev) / dt - s.ds), 0.0)
-    phi_alpha = (J.T @ ds) / p.K_T
+    phi_alpha = rmatvec(J, ds) / p.K_T
 
     z2 = x3h - alpha
     phi2 = features(p.net2, jnp.concatenate([q, x2h, X, dXh, E_star, phi_alpha]))
     nn2 = output(s.W2, phi2)
-    coupling = p.K_T * (Jinv @ z1) if p.coupling_term else Jinv.T @ z1
+    coupling = p.K_T * matvec(Jinv, z1) if p.coupling_term else rmatvec(Jinv, z1)
     u_c2 = -robust_term(p.rho_c2, z2, p.eps2, p.boundary_layer) if p.robust else jnp.zeros_like(z2)
     u = coupling - p.K_c2 * z2 + nn2 + u_c2
 
@@ -409,6 +419,7 @@ def _force_loop(p: ANIC, s: ControllerState, q, E_star, F_ref, F_d, F_e, F_mean,
     K_sched = jnp.clip(2.0 * p.damping_ratio * jnp.sqrt(gain * K_w * m_n) - p.damping_credit * gain * B_w, K_floor, p.K_c1[0])
     K_n = jnp.where(p.damping_ratio > 0, K_sched, p.K_contact)
     Gk = jnp.where(p.integral_ratio > 0, p.integral_ratio * K_n * gain / m_n, p.force_gain * p.contact_integral)
+    K_n, Gk = one_kernel(K_n, Gk)
     F_n = jnp.asarray(F_e).at[0].set(F_mean)
     e_f = F_ref - F_n
     w_f = jnp.clip(F_e / p.F_on, 0.0, 1.0)  # 1 while pressing at least F_on, 0 without force (the raw force: a loss is not delayed)
@@ -457,9 +468,7 @@ def wall_estimate(p: ANIC, s: ControllerState):
     a11, a12, a22 = xx + K_PRIOR, xv, vv + B_PRIOR
     b1, b2 = xF + K_PRIOR * K0, vF
     det = a11 * a22 - a12 * a12
-    K = (a22 * b1 - a12 * b2) / det
-    B = (a11 * b2 - a12 * b1) / det
-    return jnp.maximum(K, K_HAT_FLOOR * K0), jnp.maximum(B, 0.0)
+    return one_kernel(jnp.maximum((a22 * b1 - a12 * b2) / det, K_HAT_FLOOR * K0), jnp.maximum((a11 * b2 - a12 * b1) / det, 0.0))
 
 
 def _wall_stats_update(p: ANIC, s: ControllerState, X, v, F_e, in_c, dt):

@@ -37,7 +37,7 @@ from jaxtyping import Float
 from .._pytree import Pytree, pytree, static
 from .._types import Array, Scalar, Vec, Weights
 from ..world.motor import MotorParams
-from ..world.robots.base import RobotModel, bias, inv, norm
+from ..world.robots.base import RobotModel, bias, inv, matvec, norm, rmatvec
 from .blocks import Estimate, Observer, ObserverInputs
 from .rbf import RBF, features, output
 
@@ -112,15 +112,15 @@ def rates(p: NAO, s: ObserverState, q, u, F_e):
     h1, h2, h3 = h[:n], h[n : 2 * n], h[2 * n :]
     M0 = r.mass(q)
     Minv = inv(M0)
-    known = -bias(r, q, s.x2) - r.jacobian(q).T @ F_e
+    known = -bias(r, q, s.x2) - rmatvec(r.jacobian(q), F_e)
     d1 = s.x2 + g1 * y_err + h1
     if p.motor_model:
-        inj3 = g3 * (M0 @ y_err) / m.K_T
-        d2 = Minv @ (m.K_T * s.x3 + known) + g2 * y_err + h2
+        inj3 = g3 * matvec(M0, y_err) / m.K_T
+        d2 = matvec(Minv, m.K_T * s.x3 + known) + g2 * y_err + h2
         d3 = (u - m.R * s.x3 - m.K_B * s.x2) / m.L + inj3 + h3
     else:
         inj3 = g3 * y_err
-        d2 = s.x3 + Minv @ known + g2 * y_err + h2
+        d2 = s.x3 + matvec(Minv, known) + g2 * y_err + h2
         d3 = u / m.L + inj3 + h3
     if not p.learn:
         dW = jnp.zeros_like(s.W)

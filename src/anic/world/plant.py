@@ -14,13 +14,14 @@ block (:mod:`anic.world.contact`) evaluated on the *actual* kinematics, in the w
 
 from __future__ import annotations
 
+import jax
 import jax.numpy as jnp
 
 from .._pytree import Pytree, pytree
 from .._types import Scalar, Vec
 from .contact import Environment
 from .motor import MotorParams, current_rate, torque
-from .robots.base import RobotModel, forward_dynamics, potential_energy
+from .robots.base import RobotModel, forward_dynamics, matvec, potential_energy, rmatvec
 from .sensors import ActuatorParams, clamp_current, limit_current_rate
 
 
@@ -76,9 +77,9 @@ def rhs(p: PlantParams, t, x: PlantState, u):
     """Time derivative of the plant state under voltage u (Eqs. 7-8)."""
     r = p.robot
     q, dq, i = x.q, x.dq, x.i
-    J = r.jacobian(q)
-    F_e = p.environment.force(r.fk(q), J @ dq)
-    tau = torque(p.motor, i) - friction(p, dq) - p.disturbance.tau(t) - J.T @ F_e
+    X, J = jax.lax.optimization_barrier((r.fk(q), r.jacobian(q)))  # once, not in each consumer (docs/performance.md)
+    F_e = p.environment.force(X, matvec(J, dq))
+    tau = torque(p.motor, i) - friction(p, dq) - p.disturbance.tau(t) - rmatvec(J, F_e)
     ddq = forward_dynamics(r, q, dq, tau)
     di = current_rate(p.motor, i, dq, u, p.disturbance.voltage(t))
     if p.actuator is not None:

@@ -17,19 +17,30 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 
 import jax.numpy as jnp
+import numpy as np
 
 from ..._pytree import Pytree
 from ..._types import Scalar, TaskVec
 
-__all__ = ["Environment", "surface_friction", "tangential_axes"]
+__all__ = ["Environment", "normal_and_friction", "surface_friction", "tangential_axes"]
 
 
-def tangential_axes(X: TaskVec) -> TaskVec:
+def tangential_axes(X: TaskVec) -> np.ndarray:
     """Mask of the position coordinates along the surface: all but the normal (the first), the
-    orientation of a pose task (coordinates 3..5) left out."""
+    orientation of a pose task (coordinates 3..5) left out. A constant of the task's size (no kernel
+    in the compiled loop)."""
     d = X.shape[0]
-    npos = 3 if d == 6 else d
-    return jnp.zeros_like(X).at[1:npos].set(1.0)
+    mask = np.zeros(d)
+    mask[1 : 3 if d == 6 else d] = 1.0
+    return mask
+
+
+def normal_and_friction(F_n: Scalar, mu: Scalar, v_smooth: Scalar, X: TaskVec, dX: TaskVec) -> TaskVec:
+    """The force (d,) [N] of a normal force F_n on the first axis plus its :func:`surface_friction`
+    along the surface: what every contact model of this package returns from ``force``."""
+    e_n = np.zeros(X.shape[0])
+    e_n[0] = 1.0
+    return e_n * F_n + surface_friction(mu, v_smooth, F_n, X, dX)
 
 
 def surface_friction(mu: Scalar, v_smooth: Scalar, F_n, X: TaskVec, dX: TaskVec) -> TaskVec:
@@ -37,8 +48,9 @@ def surface_friction(mu: Scalar, v_smooth: Scalar, F_n, X: TaskVec, dX: TaskVec)
     [N] with v_t the sliding velocity (the tangential part of Ẋ) and s(v) = tanh(v / v_smooth), the
     joints' smooth sign (:func:`anic.world.plant.friction`); the surface pushes back with −F_t, against
     the sliding. It only dissipates: F_t · v_t = μ F_n |v_t| tanh(|v_t| / v_smooth) >= 0."""
-    vt = tangential_axes(X) * dX
-    s2 = jnp.sum(vt * vt)
+    mask = tangential_axes(X)
+    vt = mask * dX
+    s2 = sum((dX[i] * dX[i] for i in np.flatnonzero(mask)), jnp.zeros_like(dX[0]))  # scalar terms: one fused kernel
     speed = jnp.sqrt(jnp.where(s2 > 0, s2, 1.0))  # a finite derivative at v_t = 0
     return jnp.where(s2 > 0, mu * F_n * jnp.tanh(speed / v_smooth) / speed, 0.0) * vt
 

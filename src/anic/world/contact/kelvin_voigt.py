@@ -7,7 +7,7 @@ import jax.numpy as jnp
 
 from ..._pytree import pytree
 from ..._types import Scalar, TaskVec
-from .base import Environment, surface_friction
+from .base import Environment, normal_and_friction
 
 __all__ = ["KelvinVoigt"]
 
@@ -36,7 +36,7 @@ class KelvinVoigt(Environment):
     def force(self, X: TaskVec, dX: TaskVec) -> TaskVec:
         pen = X[0] - self.x_e
         f = jnp.where(pen > 0, jnp.maximum(self.K_e * pen + self.B_e * dX[0], 0.0), 0.0)
-        return jnp.zeros_like(X).at[0].set(f) + surface_friction(self.mu, self.v_smooth, f, X, dX)
+        return normal_and_friction(f, self.mu, self.v_smooth, X, dX)
 
     def energy(self, X: TaskVec) -> Scalar:
         pen = jnp.maximum(X[0] - self.x_e, 0.0)

@@ -37,6 +37,17 @@ class RobotModel(Protocol):
     def jacobian_dot(self, q, dq): ...
 
 
+def matvec(A, x):
+    """A x for a small matrix as elementwise products and a sum: on CPU it fuses with what builds A,
+    where ``A @ x`` is a separate dot kernel (the loop's cost is its kernel count, docs/performance.md)."""
+    return jnp.sum(A * x[None, :], axis=1)
+
+
+def rmatvec(A, y):
+    """Aᵀ y, the same way as :func:`matvec`."""
+    return jnp.sum(A * y[:, None], axis=0)
+
+
 def norm(z):
     """‖z‖ with a finite derivative at z = 0 (0 there; ``jnp.linalg.norm``'s is NaN, which would
     poison every gradient through the loop where an error vanishes exactly, e.g. the observer's
