@@ -1,4 +1,4 @@
-"""make_figures: seven non-empty PNGs with the paper's numbering, also for a diverged run."""
+"""make_figures: the paper's seven non-empty PNGs with its numbering and voltages.png, also for a diverged run."""
 
 from __future__ import annotations
 
@@ -33,7 +33,7 @@ def short_run():
 
 
 def _check_files(paths, out_dir, first):
-    expected = [out_dir / f"fig{first + k:02d}_{name}.png" for k, name in enumerate(FIGURE_NAMES)]
+    expected = [out_dir / f"fig{first + k:02d}_{name}.png" for k, name in enumerate(FIGURE_NAMES)] + [out_dir / "voltages.png"]
     assert [p.name for p in paths] == [p.name for p in expected]
     assert sorted(p.name for p in out_dir.iterdir()) == sorted(p.name for p in expected)
     for p in paths:
@@ -41,7 +41,7 @@ def _check_files(paths, out_dir, first):
         assert p.read_bytes()[:8] == PNG_MAGIC
 
 
-def test_make_figures_writes_seven_pngs(short_run, tmp_path):
+def test_make_figures_writes_the_papers_seven_pngs_and_the_voltages(short_run, tmp_path):
     sig, weights, cfg = short_run
     out = tmp_path / "new" / "dir"  # created by make_figures
     paths = make_figures(sig, weights, cfg, out, case="Case 1")
@@ -54,7 +54,7 @@ def test_numbering_follows_first_figure(short_run, tmp_path):
     sig, weights, cfg = short_run
     paths = make_figures(sig, weights, cfg, tmp_path, case="Case 3", first_figure=15, dpi=50)
     _check_files(paths, tmp_path, 15)
-    assert paths[-1].name == "fig21_weights.png"
+    assert paths[-2].name == "fig21_weights.png" and paths[-1].name == "voltages.png"
 
 
 @pytest.mark.slow

@@ -57,10 +57,10 @@ def _same(line, t, y):
 
 def test_figure_names_and_numbers(figures):
     _, _, figs = figures
-    assert list(figs) == [f"fig{i + 1:02d}_{n}" for i, n in enumerate(FIGURE_NAMES)]
+    assert list(figs) == [f"fig{i + 1:02d}_{n}" for i, n in enumerate(FIGURE_NAMES)] + ["voltages"]
     sig, w = synthetic()
     stems = [s for s, f in build_figures(sig, w, CFG, first_figure=15)]
-    assert stems[0] == "fig15_positions" and stems[-1] == "fig21_weights"
+    assert stems[0] == "fig15_positions" and stems[-2:] == ["fig21_weights", "voltages"]
     plt.close("all")
 
 
@@ -138,6 +138,38 @@ def test_weights(figures):
         for j, ln in enumerate(lines):
             np.testing.assert_array_equal(ln.get_xdata(), w["t"])
             np.testing.assert_array_equal(ln.get_ydata(), flat[:, j])
+
+
+def test_voltages_show_each_applied_voltage_its_limit_and_its_chatter(figures):
+    sig, w, figs = figures
+    t, u = sig["t"], sig["u"]
+    axes = figs["voltages"].axes
+    assert len(axes) == u.shape[1] == 2
+    for j, ax in enumerate(axes):
+        ls = _lines(ax)
+        _same(ls[f"$u_{j + 1}$ applied"], t, u[:, j])
+        # no actuator limit in case1: the plausibility bound, both signs
+        (bound,) = [ln for lab, ln in ls.items() if lab.startswith("plausibility bound")]
+        ys = sorted(float(ln.get_ydata()[0]) for ln in ax.get_lines() if ln.get_linestyle() == ":")
+        assert ys == [-CFG["simulation.voltage_plausible"], CFG["simulation.voltage_plausible"]]
+        rms = np.sqrt(np.mean(np.diff(u[:, j])[t[1:] >= 1.0] ** 2))  # the chatter: RMS step after 1 s
+        assert f"chatter {rms:.3g} V" in ax.get_title()
+    # the scale is the voltage after 1 s, not the bound (a 1 kV bound would flatten the signal)
+    assert axes[0].get_ylim()[1] < 10.0
+
+
+def test_a_voltage_limit_is_drawn_where_it_is():
+    sig, w = synthetic()
+    cfg = dict(CFG, **{"actuator.voltage_limit": 1.5})
+    figs = dict(build_figures(sig, w, cfg))
+    try:
+        for ax in figs["voltages"].axes:
+            dashed = sorted(float(ln.get_ydata()[0]) for ln in ax.get_lines() if ln.get_linestyle() == "--")
+            assert dashed == [-1.5, 1.5]
+            assert "actuator limit ±1.5 V" in _lines(ax)
+    finally:
+        for f in figs.values():
+            plt.close(f)
 
 
 def test_long_signals_are_decimated_to_their_own_samples():

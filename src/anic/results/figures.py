@@ -13,6 +13,12 @@
  n+6   ``weights``           every element of W_o, W1, W2 over time
 =====  ====================  =========================================================
 
+plus one figure the paper does not show, ``voltages`` (file ``voltages.png``, no paper number): each
+armature voltage u_j(t) applied, with the actuator's ±limit (``actuator.voltage_limit``) or, without
+one, the plausibility bound ``simulation.voltage_plausible`` past which a run does not regulate, and
+its chatter (the RMS of |u_k − u_(k−1)| after 1 s, the metric ``rms_voltage_step_V``) in the title.
+The min/max decimation keeps a chattering voltage's envelope visible.
+
 n is ``first_figure`` (1 for Case 1, 8 for Case 2, 15 for Case 3). Samples after a
 divergence are NaN: the time axes end shortly after the divergence (10 % of the time to it more),
 a dotted vertical line marks it and the suptitle says when it happened.
@@ -39,7 +45,16 @@ from ..world.robots.base import wall_frame  # noqa: E402
 
 _LETTERS = "abcdefghij"
 
-__all__ = ["make_figures", "build_figures", "FIGURE_NAMES", "variant_name", "divergence_time", "decimate"]
+__all__ = [
+    "make_figures",
+    "build_figures",
+    "FIGURE_NAMES",
+    "VOLTAGE_FIGURE",
+    "variant_name",
+    "divergence_time",
+    "decimate",
+    "voltage_chatter",
+]
 
 #: File-name stems of the seven figures, in the paper's order.
 FIGURE_NAMES: tuple[str, ...] = (
@@ -51,6 +66,9 @@ FIGURE_NAMES: tuple[str, ...] = (
     "workspace",
     "weights",
 )
+
+#: File-name stem of the voltage figure (not one of the paper's, so not numbered).
+VOLTAGE_FIGURE = "voltages"
 
 #: Maximum number of points drawn per line (min/max decimation above this).
 MAX_POINTS = 5000
@@ -264,6 +282,56 @@ def _fig_force(sig, ctx):
     return fig, "contact force"
 
 
+def voltage_chatter(t: np.ndarray, u: np.ndarray, t_from: float = 1.0) -> np.ndarray:
+    """Per joint, the RMS of |u_k − u_(k−1)| over the samples with t >= ``t_from`` [V] (NaN samples,
+    after a divergence, left out): the chatter the metric ``rms_voltage_step_V`` reports for all joints."""
+    du = np.diff(u, axis=0)[t[1:] >= t_from]
+    ok = np.isfinite(du).all(axis=1)
+    return np.sqrt(np.mean(du[ok] ** 2, axis=0)) if ok.any() else np.full(u.shape[1], np.nan)
+
+
+def _fig_voltages(sig, ctx):
+    t, u = sig["t"], sig["u"]
+    fig, axes = _new(u.shape[1], height=2.2)
+    chatter = voltage_chatter(t, u)
+    limit, plausible = ctx["voltage_limit"], ctx["voltage_plausible"]
+    for j, ax in enumerate(axes):
+        _line(ax, t, u[:, j], color=_C_ACT, lw=0.7, label=f"$u_{j + 1}$ applied")
+        if limit > 0:
+            for sgn in (1, -1):
+                ax.axhline(sgn * limit, color="0.3", lw=0.8, ls="--", label=f"actuator limit ±{limit:g} V" if sgn > 0 else None)
+        elif plausible > 0:
+            for sgn in (1, -1):
+                ax.axhline(
+                    sgn * plausible,
+                    color="0.5",
+                    lw=0.8,
+                    ls=":",
+                    label=f"plausibility bound ±{plausible:g} V (no limit set)" if sgn > 0 else None,
+                )
+        ax.set_ylabel(f"joint {j + 1} (V)")
+        ax.set_title(
+            f"({_LETTERS[j % len(_LETTERS)]}) armature voltage of joint {j + 1}: chatter {chatter[j]:.3g} V (RMS step, t ≥ 1 s)",
+            fontsize=10,
+        )
+        # the voltage after the first second sets the scale (what the bounds judge; a start transient of
+        # hundreds of volts or a ±1 kV bound would flatten chatter of a volt): the start's peak is written
+        later = np.isfinite(u[:, j]) & (t >= 1.0) if t[-1] > 2.0 else np.isfinite(u[:, j])
+        if later.any():
+            lo, hi = float(u[later, j].min()), float(u[later, j].max())
+            pad = 0.08 * max(hi - lo, 1e-6)
+            ax.set_ylim(lo - pad, hi + pad)
+            early = np.isfinite(u[:, j]) & ~later
+            if early.any() and (u[early, j].max() > hi + pad or u[early, j].min() < lo - pad):
+                peak = float(np.abs(u[early, j]).max())
+                ax.text(
+                    0.01, 0.95, f"t < 1 s: peak |u| {peak:.4g} V (off scale)", transform=ax.transAxes, va="top", fontsize=8, color="0.3"
+                )
+        ax.legend(loc="upper right", fontsize=8)
+    _finish_time_axes(axes, t, ctx["t_div"])
+    return fig, "armature voltages"
+
+
 def _fig_workspace(sig, ctx):
     if sig["X"].shape[1] != 2:
         return _fig_workspace_3d(sig, ctx)
@@ -373,8 +441,8 @@ def _fig_weights(weights, ctx, t_sig):
 
 
 def build_figures(sig: dict, weights: dict, cfg: dict, *, case: str = "case1", first_figure: int = 1):
-    """The paper's seven figures of one run as open matplotlib figures: a list of
-    ``(file stem, Figure)`` with stems ``fig{NN}_{name}``. :func:`make_figures` saves and closes
+    """The paper's seven figures of one run and the voltage figure, as open matplotlib figures: a list
+    of ``(file stem, Figure)`` with stems ``fig{NN}_{name}`` and, last, :data:`VOLTAGE_FIGURE`. :func:`make_figures` saves and closes
     them; the tests read the plotted data back from their artists. The caller closes them."""
     sig = {k: np.asarray(v, dtype=float) for k, v in sig.items()}
     weights = {k: np.asarray(v, dtype=float) for k, v in weights.items()}
@@ -395,6 +463,8 @@ def build_figures(sig: dict, weights: dict, cfg: dict, *, case: str = "case1", f
         "t_div": t_div,
         "x_e": None if x_e is None else float(x_e),
         "motor_model": bool(cfg.get("fixes.observer_motor_model", True)),
+        "voltage_limit": float(cfg.get("actuator.voltage_limit", 0.0) or 0.0),  # 0: none
+        "voltage_plausible": float(cfg.get("simulation.voltage_plausible", 0.0) or 0.0),
     }
     builders = (
         lambda: _fig_positions(sig, ctx),
@@ -413,6 +483,9 @@ def build_figures(sig: dict, weights: dict, cfg: dict, *, case: str = "case1", f
             fig, what = build()
             _suptitle(fig, num, what, case, variant, t_div)
             figs.append((f"fig{num:02d}_{name}", fig))
+        fig, what = _fig_voltages(sig, ctx)
+        fig.suptitle(f"{what} — {case}, {variant}" + (f" (diverged at t = {t_div:.3f} s)" if t_div is not None else ""), fontsize=11)
+        figs.append((VOLTAGE_FIGURE, fig))
     except BaseException:
         for n in set(plt.get_fignums()) - before:  # no half-built figure left open
             plt.close(n)
@@ -423,7 +496,7 @@ def build_figures(sig: dict, weights: dict, cfg: dict, *, case: str = "case1", f
 def make_figures(
     sig: dict, weights: dict, cfg: dict, out_dir, *, case: str = "case1", first_figure: int = 1, fmt: str = "png", dpi: int = 110
 ) -> list[pathlib.Path]:
-    """Write the paper's seven figures of one run into ``out_dir`` and return their paths.
+    """Write the paper's seven figures of one run and ``voltages.{fmt}`` into ``out_dir``; return their paths.
 
     ``sig`` and ``weights`` are the first two results of :func:`anic.engine.simulate`
     (JAX or NumPy arrays), ``cfg`` the resolved scenario. Files are named
