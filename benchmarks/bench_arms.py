@@ -1,10 +1,11 @@
-"""Benchmark the arms of issue 11 against Case 1: one 50 s closed loop of ``case1``, ``puma3`` and
-``puma6`` (compile, run), back to back in one process so that the ratios compare like with like.
+"""Benchmark the arms of issues 11 and 20 against Case 1: one 50 s closed loop of ``case1``, ``puma3``,
+``puma6``, ``planar3`` and ``panda`` (compile, run), back to back in one process so that the ratios compare
+like with like.
 
 Not a test: run ``python benchmarks/bench_arms.py`` and read the Markdown table it prints. The run
 time is the minimum (and median) of ``--reps`` calls of the compiled loop; "per sample" divides by
 the samples of the run (puma6 samples at 0.5 ms, twice as many as the others). Targets (issue 11):
-puma3 ≤ 4x case1, puma6 ≤ 12x, compile ≤ 20 s.
+puma3 ≤ 4x case1, puma6 ≤ 12x, compile ≤ 20 s (issue 11); panda ≤ 12x (issue 20).
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from anic import engine
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--reps", type=int, default=5)
-    ap.add_argument("--presets", default="case1,puma3,puma6")
+    ap.add_argument("--presets", default="case1,puma3,puma6,planar3,panda")
     a = ap.parse_args()
     rows = []
     for name in a.presets.split(","):

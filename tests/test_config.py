@@ -226,7 +226,16 @@ BAD = {
         "a.urdf",
     ),
     "urdf_unknown_end_effector": (lambda tp: _set_puma("robot.end_effector=hand"), "robot.end_effector", "'hand' is not a link or frame"),
-    "urdf_task_axes_too_few": (lambda tp: _set_puma('robot.task_axes=["x", "y"]'), "robot.task_axes", "has 3 joints"),
+    "urdf_task_axes_too_many": (
+        lambda tp: _set_puma('robot.task_axes=["x", "y", "z", "rx", "ry", "rz"]'),
+        "robot.task_axes",
+        "has only 3 joints",
+    ),
+    "urdf_redundant_task_key_per_axis": (
+        lambda tp: _set_puma('robot.task_axes=["x", "z"]'),
+        "controller.Lambda_free",
+        "must have 2 numbers, one per task coordinate",
+    ),
     "urdf_motor_array_length": (
         lambda tp: _set_puma("plant.nominal.R=[2.0, 2.0]"),
         "plant.nominal.R",

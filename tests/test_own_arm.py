@@ -140,7 +140,7 @@ def test_per_joint_arrays_must_fit_the_arm(tmp_path):
         )
     )
     cases = [
-        ({**keys, "robot.end_effector": "hand"}, "robot.task_axes", "has 3 joints"),
+        ({**keys, "robot.task_axes": ["x", "y", "z"]}, "robot.task_axes", "has only 2 joints"),
         ({**keys, "robot.end_effector": "hand", "robot.task_axes": []}, "plant.nominal.L", "must have 3 numbers, one per joint"),
         ({**keys, "robot.urdf": str(tmp_path / "none.urdf")}, "robot.urdf", "not found"),
         ({**keys, "robot.end_effector": "palm"}, "robot.end_effector", "'palm' is not a link or frame"),
@@ -154,7 +154,7 @@ def test_per_joint_arrays_must_fit_the_arm(tmp_path):
         ({"robot.end_effector": "tip"}, "robot.end_effector", "applies to a URDF robot only"),
     ]
     if three.exists():
-        cases[0][0]["robot.urdf"] = cases[1][0]["robot.urdf"] = str(three)
+        cases[1][0]["robot.urdf"] = str(three)  # 3 joints, 2 task axes: a redundant arm, sized per joint
     for over, key, text in cases:
         with pytest.raises(ConfigError) as e:
             resolve("case1", over)
@@ -195,20 +195,23 @@ def test_a_path_the_arm_cannot_reach_is_refused(tmp_path):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("preset", ["puma3", "puma6"])
-def test_puma_presets_meet_their_stated_bounds(preset):
-    """docs/own-arm.md §6: over the full 50 s (three passes over the table), with the actual arm 10 %
-    heavier, an unknown 1 kg payload, motor constants off and disturbances on: not diverged, position
-    ≤ 10 mm in free space and along the table in contact, force ≤ 1.5 N RMS, orientation ≤ 10 mrad."""
+@pytest.mark.parametrize("preset", ["puma3", "puma6", "panda"])
+def test_arm_presets_meet_their_stated_bounds(preset):
+    """docs/own-arm.md §6 and docs/panda.md: over the full 50 s (three passes over the table), with the actual
+    arm 10 % heavier, an unknown payload, motor constants off and disturbances on: not diverged, position
+    ≤ 10 mm in free space and along the table in contact, force ≤ 1.5 N RMS, orientation ≤ 10 mrad; the
+    Panda (7 joints for the 6 of the pose task: redundant, D30) also without chatter (≤ 2 V RMS step)."""
     r = anic.run(preset)
     m = r.metrics
-    assert not m["diverged"] and m["contact_entries"] == 3 and m["contact_time_s"] > 5.0
+    assert not m["diverged"] and not m["not_regulating"] and m["contact_entries"] == 3 and m["contact_time_s"] > 5.0
     assert m["rms_pos_err_free_m"] <= 0.010 and m["rms_pos_err_t_contact_m"] <= 0.010
     assert m["rms_force_err_contact_N"] <= 1.5 and m["max_abs_voltage_V"] <= 20.0
-    if preset == "puma6":
+    if preset in ("puma6", "panda"):
         assert m["rms_orient_err_free_rad"] <= 0.010
     else:
         assert m["rms_orient_err_free_rad"] is None
+    if preset == "panda":
+        assert m["rms_voltage_step_V"] <= 2.0
 
 
 @pytest.mark.slow

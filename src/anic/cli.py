@@ -51,7 +51,9 @@ _PRESET_DOCS = {
     "case1_stiff_wall": "Case 1 against a 20 kN/m wall (docs/results.md)",
     "case1_soft_wall": "Case 1 against a 500 N/m wall (docs/results.md)",
     "light_arm": "Case 1 on two uniform 1 kg rods (a URDF): the paper's gains diverge within 0.1 s; `anic tune light_arm` finds gains (docs/tuning.md)",
+    "planar3": "Case 1 on a redundant planar 3-link arm (a URDF, a 2-D task): damped J+ and a null-space posture term (D30)",
     "puma3": "PUMA 560, three joints with gears and rotor inertia (URDF): a tilted circle across a table, pressing 20 N (docs/own-arm.md)",
+    "panda": "Franka Emika Panda, 7 joints (a redundant arm, D30), the pose task on a table; drives assumed (docs/panda.md)",
     "puma6": "PUMA 560, all six joints, the pose task: puma3's table with the tool held pointing down (docs/own-arm.md)",
 }
 

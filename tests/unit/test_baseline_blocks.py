@@ -208,7 +208,7 @@ def test_hybrid_pi_transfers_its_integrals_at_the_mode_switches(cfg):
 def test_gains_are_per_axis_and_designed_from_keyword_values(cfg, kind):
     c, _ = blocks(cfg, kind)
     for name, v in np_tree(c).items():
-        if name not in ("robot", "motor", "wall", "tau_force"):
+        if name not in ("robot", "motor", "wall", "tau_force", "posture"):  # posture: None on a square arm
             assert np.shape(v) == (2,), (kind, name)
     cls = type(c)
     with pytest.raises(TypeError):  # the design values are keyword-only

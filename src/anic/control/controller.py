@@ -47,6 +47,7 @@ from ..world.robots.base import RobotModel, inv, matvec, norm, rmatvec, task_err
 from .blocks import ControlInputs, Controller
 from .contact_mode import WallModel, constrained_axes, update_mode, update_mode_measured
 from .rbf import RBF, features, output
+from .redundancy import Posture
 
 
 @pytree
@@ -93,6 +94,7 @@ class ANIC(Controller):
     F_off: Scalar = 1.0  # the force is lost below F_off [N] ...
     t_lost: Scalar = 0.1  # ... for this long [s]
     v_search: Scalar = 0.05  # speed of the guarded approach while the force is lost, and of the cap after a loss [m/s]
+    posture: Posture | None = None  # a redundant arm's (n > d) null-space posture and J⁺ damping (D30); None: square
     w2_sign: bool = static(default=True)
     coupling_term: bool = static(default=True)
     ref_velocity_contact: bool = static(default=True)
@@ -170,10 +172,11 @@ B_PRIOR = 1.0e-6
 def init(p: ANIC, n: int) -> ControllerState:
     """The state at the first sample: weights 0 (Table 1), free-space mode, no history."""
     nodes = p.net1.centers.shape[0]
-    z = jnp.zeros(n)
+    d = p.Lambda_free.shape[0]  # task coordinates (= n but on a redundant arm)
+    z = jnp.zeros(d)
     s0 = jnp.zeros(())
     return ControllerState(
-        jnp.zeros((nodes, n)),
+        jnp.zeros((nodes, d)),
         jnp.zeros((nodes, n)),
         z,
         z,
@@ -228,7 +231,8 @@ def step(p: ANIC, s: ControllerState, X_r, dX_r, F_d, q, x2h, x3h, F_e, dt):
     """One control sample: returns ``(new_state, u [V], outputs)``."""
     r = p.robot
     X, J = jax.lax.optimization_barrier((r.fk(q), r.jacobian(q)))  # computed once, not in each consumer (one_kernel)
-    Jinv = inv(J)
+    M0 = None if p.posture is None else r.mass(q)
+    Jinv = inv(J) if p.posture is None else p.posture.inverse(J, M0)  # J⁻¹, or a redundant arm's J̄ (D30)
     dXh = matvec(J, x2h)
 
     low_time, x_cap = s.low_time, s.x_cap
@@ -292,6 +296,8 @@ def step(p: ANIC, s: ControllerState, X_r, dX_r, F_d, q, x2h, x3h, F_e, dt):
     u_c1 = robust_term(p.rho_c1, z1_robust, p.eps1, p.boundary_layer) if p.robust else jnp.zeros_like(z1)
     s_val = K1 * z1 + nn1 + F_fed
     alpha = rmatvec(J, s_val + u_c1) / p.K_T
+    if p.posture is not None:  # a redundant arm: the posture in the null space, as a current (D30)
+        alpha = alpha + p.posture.torque(J, M0, q, x2h) / p.K_T
     ds = jnp.where(s.started > 0.5, s.ds + (dt / p.tau_phi) * ((s_val - s.s_prev) / dt - s.ds), 0.0)
     phi_alpha = rmatvec(J, ds) / p.K_T
 

@@ -31,9 +31,11 @@ def _fmt(v):
     return fmt(v, 4, sci_below=0.0, sci_above=float("inf"), none="")
 
 
-def tables(results: Mapping[str, RunResult], docs: Mapping[str, str], source: str = "") -> dict[str, str]:
-    """The texts of comparison.csv (every metric), comparison.md (the main ones, and what each entry
-    is: ``docs``) and comparison.json, by file name."""
+def tables(
+    results: Mapping[str, RunResult], docs: Mapping[str, str], source: str = "", skipped: Mapping[str, str] | None = None
+) -> dict[str, str]:
+    """The texts of comparison.csv (every metric), comparison.md (the main ones, what each entry
+    is: ``docs``, and the entries ``skipped`` as not applicable, with why) and comparison.json, by file name."""
     buf = io.StringIO(newline="")
     w = csv.writer(buf)
     w.writerow(["entry", *TABLE_METRICS])
@@ -61,6 +63,8 @@ def tables(results: Mapping[str, RunResult], docs: Mapping[str, str], source: st
     for name, r in results.items():
         lines.append(f"| {name} | " + " | ".join(_fmt(r.metrics.get(k)) for k in cols) + " |")
     lines += ["", "Entries:", ""] + [f"- `{n}`: {docs[n]}" for n in results]
+    if skipped:
+        lines += ["", "Not applicable to this scenario (not run):", ""] + [f"- `{n}`: {why}" for n, why in skipped.items()]
     return {
         "comparison.csv": buf.getvalue(),
         "comparison.md": "\n".join(lines) + "\n",

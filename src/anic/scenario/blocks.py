@@ -24,6 +24,7 @@ import jax.numpy as jnp
 from ..control.baselines import ForcePI, HighGainObserver, HybridPI, ImpedanceCT
 from ..control.controller import ANIC
 from ..control.observer import NAO
+from ..errors import ConfigError
 from ..world.contact import Edged, Environment, HuntCrossley, KelvinVoigt, Tilted
 from .parts import Nominal, arr, layer, rbf, wall_rotation
 from .registry import CONTROLLERS, ENVIRONMENTS, OBSERVERS, ControllerEntry, EnvironmentEntry, Keys, ObserverEntry
@@ -70,7 +71,13 @@ def _fix(keys: Keys, name: str) -> bool:
 
 
 def _anic(nom: Nominal, keys: Keys, *, controller_learn: bool = True, robust: bool = True) -> ANIC:
-    n = nom.n
+    n, d = nom.n, len(keys["controller.Lambda_free"])  # joints, task coordinates (d < n: a redundant arm)
+    if nom.posture is not None and not _fix(keys, "coupling_term"):
+        raise ConfigError(
+            "fixes.coupling_term",
+            f"the printed coupling term J⁻ᵀ ẑ1 (Eq. 64, D5) needs a square Jacobian; this arm has {n} joints for {d} task "
+            "coordinates (a redundant arm, D30): keep fixes.coupling_term = true",
+        )
     c = "controller"
     return ANIC(
         robot=nom.robot,
@@ -78,9 +85,10 @@ def _anic(nom: Nominal, keys: Keys, *, controller_learn: bool = True, robust: bo
         **{k: arr(keys[f"{c}.{k}"]) for k in _ANIC_KEYS},
         eps1=arr(layer(keys["controller.rho_c1"], keys["controller.layer_gain1"])),
         eps2=arr(layer(keys["controller.rho_c2"], keys["controller.layer_gain2"])),
-        net1=rbf(keys, 3 * n),
-        net2=rbf(keys, 6 * n),
+        net1=rbf(keys, 3 * d),
+        net2=rbf(keys, 3 * n + 3 * d),
         wall=nom.wall,
+        posture=nom.posture,
         F_on=arr(keys["controller.contact_force_on"]),
         F_off=arr(keys["controller.contact_force_off"]),
         t_lost=arr(keys["controller.contact_lost_time"]),
@@ -159,7 +167,7 @@ def free_pole(cfg: Any, pole=None):
     ``controller.Lambda_free`` (so that both schemes ask for the same tracking bandwidth)."""
     if pole is None:
         pole = cfg["baselines.pole"] or cfg["controller.Lambda_free"]
-    return arr(pole) * jnp.ones(len(cfg["initial.q"]))
+    return arr(pole) * jnp.ones(len(cfg["controller.Lambda_free"]))  # one per task coordinate
 
 
 def _impedance_ct(nom: Nominal, keys: Keys) -> ImpedanceCT:
@@ -172,7 +180,7 @@ def _impedance_ct(nom: Nominal, keys: Keys) -> ImpedanceCT:
         K_e=nom.wall.K_e,
         current_bandwidth=keys["baselines.current_bandwidth"],
         tau_force=arr(keys["controller.tau_force"]),
-    )
+    ).replace(posture=nom.posture)
 
 
 def _hybrid_pi(nom: Nominal, keys: Keys) -> HybridPI:
@@ -186,7 +194,7 @@ def _hybrid_pi(nom: Nominal, keys: Keys) -> HybridPI:
         K_e=nom.wall.K_e,
         current_bandwidth=keys["baselines.current_bandwidth"],
         tau_force=arr(keys["controller.tau_force"]),
-    )
+    ).replace(posture=nom.posture)
 
 
 def _force_pi(nom: Nominal, keys: Keys) -> ForcePI:
@@ -202,7 +210,7 @@ def _force_pi(nom: Nominal, keys: Keys) -> ForcePI:
         F_on=arr(keys["controller.contact_force_on"]),
         F_off=arr(keys["controller.contact_force_off"]),
         t_lost=arr(keys["controller.contact_lost_time"]),
-    )
+    ).replace(posture=nom.posture)
 
 
 _BASELINE_READS = ("baselines.", "controller.Lambda_free", "controller.tau_force", "initial.q")

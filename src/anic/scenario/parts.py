@@ -18,6 +18,7 @@ import numpy as np
 
 from ..control.contact_mode import WallModel
 from ..control.rbf import RBF, diagonal_centers
+from ..control.redundancy import Posture, posture
 from ..control.reference import Reference, natural_spline, plane_basis
 from ..errors import ConfigError
 from ..world.motor import MotorParams
@@ -200,7 +201,7 @@ def reference(cfg: Cfg, X0, frame_: np.ndarray | None = None) -> Reference:
     """The reference of a resolved scenario; ``X0`` [m] is the actual arm's start point in task
     coordinates, ``frame_`` the wall's frame (or None)."""
     path = cfg["reference.path"]
-    d = len(cfg["initial.q"])
+    d = int(np.shape(X0)[0])  # task coordinates
     extra: dict[str, Any] = {}
     if path == "plane_circle":
         c = np.zeros(d)
@@ -248,15 +249,20 @@ class Nominal:
     wall: WallModel
     n: int
     dt: float
+    posture: Posture | None = None  # a redundant arm's null-space posture and J⁺ damping (D30); None for a square arm
 
 
 def nominal(cfg: Cfg) -> Nominal:
     """The :class:`Nominal` view of a resolved scenario (``plant.nominal.*``, the wall as told:
     ``controller.x_e_nominal``, ``controller.K_e_nominal``)."""
+    arm = robot(cfg, "plant.nominal")
     return Nominal(
-        robot=robot(cfg, "plant.nominal"),
+        robot=arm,
         motor=motor(cfg, "plant.nominal"),
         wall=WallModel(arr(cfg["controller.x_e_nominal"]), arr(cfg["controller.K_e_nominal"])),
         n=len(cfg["initial.q"]),
         dt=float(cfg["simulation.dt"]),
+        posture=posture(arm, cfg["initial.q"], cfg["controller.q_rest"], cfg["controller.K_null"])
+        if task_dim(cfg) < len(cfg["initial.q"])
+        else None,
     )

@@ -169,7 +169,7 @@ def resolve(source: str | Path | None = "case1", overrides: dict[str, Any] | Non
     if variant is not None:
         cfg = apply_overrides(cfg, variant_overrides(variant), each=False)
     cfg = apply_overrides(cfg, overrides or {}, each=False)
-    expand(cfg, joint_count(cfg))  # a per-joint key given one number: that number for every joint
+    expand(cfg, joint_count(cfg), task_dim(cfg))  # a per-joint (per-axis) key given one number: that number for every joint (axis)
     written = {*given, *(overrides or {})}
     _nominal_wall(cfg, written)
     if cfg["robot.urdf"]:
@@ -196,23 +196,26 @@ def _check_sizes_per_joint(cfg: dict[str, Any]) -> None:
     n = 2 if chain is None else chain.n
     arm = TWO_LINK if chain is None else f"the arm of {Path(cfg['robot.urdf']).name} up to {cfg['robot.end_effector']!r}"
     d = task_dim(cfg)
-    if chain is not None and d != n:
+    if chain is not None and d > n:
         raise ConfigError(
             "robot.task_axes",
-            f"the task has {d} coordinates but {arm} has {n} joints; the observer and the "
-            f"controller invert a square Jacobian (Sec. 2.2): name {n} of x, y, z"
-            f"{' (or x, y, z, rx, ry, rz for the pose of a 6-joint arm)' if n != 6 else ', or all of x, y, z, rx, ry, rz'}, "
+            f"the task has {d} coordinates but {arm} has only {n} joints, too few to move the end effector in all of them: "
+            f"name at most {n} of x, y, z{' (or x, y, z, rx, ry, rz with 6 joints or more)' if n < 6 else ''}, "
             f"got {cfg['robot.task_axes']!r}",
         )
     pose = is_pose(cfg)
-    nd = 3 if pose else n  # the wall's normal and a circle's centre live in position coordinates
+    nd = 3 if pose else d  # the wall's normal and a circle's centre live in position coordinates
     if cfg["environment.edge_t1"] and nd < 2:
         raise ConfigError(
             "environment.edge_t1", f"a surface that ends along t1 needs a task with a tangent; this one has {d} coordinate(s)"
         )
     for key, f in SCHEMA.items():
-        if f.per_joint and len(cfg[key]) != n and _PATH_OF.get(key, cfg["reference.path"]) == cfg["reference.path"]:
-            raise ConfigError(key, f"must have {n} numbers, one per joint of {arm}, got {len(cfg[key])}: {cfg[key]!r}")
+        count, per = (d, "task coordinate") if f.per_axis else (n, "joint")
+        if f.per_joint and len(cfg[key]) != count and _PATH_OF.get(key, cfg["reference.path"]) == cfg["reference.path"]:
+            raise ConfigError(key, f"must have {count} numbers, one per {per} of {arm}, got {len(cfg[key])}: {cfg[key]!r}")
+    for key in ("controller.q_rest", "controller.K_null"):  # a redundant arm's posture (D30): n numbers, or empty (the default)
+        if cfg[key] and len(cfg[key]) != n:
+            raise ConfigError(key, f"must have {n} numbers, one per joint of {arm}, or be empty, got {len(cfg[key])}: {cfg[key]!r}")
     if chain is None:
         for key in ("robot.end_effector", "robot.task_axes"):
             if cfg[key]:
@@ -238,16 +241,16 @@ def _check_sizes_per_joint(cfg: dict[str, Any]) -> None:
                 cfg[key] = [x / size for x in normal]
     if cfg["reference.path"] == "plane_circle":
         c = cfg["reference.plane_circle.center"]
-        if len(c) != n and not (pose and len(c) == 3):
+        if len(c) != d and not (pose and len(c) == 3):
             raise ConfigError(
                 "reference.plane_circle.center",
-                f"must have {n} numbers, one per task axis{' (or 3: the orientation held at the initial one)' if pose else ''}, got {c!r}",
+                f"must have {d} numbers, one per task axis{' (or 3: the orientation held at the initial one)' if pose else ''}, got {c!r}",
             )
         pn = cfg["reference.plane_circle.normal"]
         if nd == 3 and not math.hypot(*pn) > 1e-9:
             raise ConfigError("reference.plane_circle.normal", f"must be a nonzero vector of 3 numbers, got {pn!r}")
         if nd not in (2, 3):
-            raise ConfigError("reference.path", f"plane_circle needs a 2-D, 3-D or pose task, the arm has {n} task axes")
+            raise ConfigError("reference.path", f"plane_circle needs a 2-D, 3-D or pose task, the arm has {d} task axes")
     if cfg["reference.path"] == "csv":
         read_csv(cfg["reference.csv.file"], n)
 

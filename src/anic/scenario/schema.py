@@ -50,9 +50,11 @@ class Field:
     choices: tuple[str, ...] | Callable[[], tuple[str, ...]] | None = None
     #: element type of a list-valued key: ``"number"`` (the default) or ``"string"``
     items: str = "number"
-    #: a list with one number per joint (= per task axis: the task space has the arm's dimension n);
-    #: its length is checked against the robot's n by :func:`anic.scenario.resolve.resolve`
+    #: a list sized by the arm: one number per joint, or with ``per_axis`` one per task coordinate (the
+    #: same count but on a redundant arm); its length is checked by :func:`anic.scenario.resolve.resolve`
     per_joint: bool = False
+    #: one number per task coordinate (d of them; n = d but on a redundant arm, anic.control.redundancy)
+    per_axis: bool = False
 
     def allowed(self) -> tuple[str, ...] | None:
         """The allowed values of a string key (None: any)."""
@@ -98,6 +100,10 @@ TWO_LINK_KEYS = ("m1", "m2", "l1", "l2", "g")
 
 def _joint(default, unit, doc, check=None) -> Field:
     return Field(default, unit, doc, check, per_joint=True)
+
+
+def _axis(default, unit, doc, check=None) -> Field:
+    return Field(default, unit, doc, check, per_joint=True, per_axis=True)
 
 
 def _plant_block(prefix: str, m1, m2, L, R, KB, KT, what: str) -> dict[str, Field]:
@@ -254,10 +260,10 @@ SCHEMA: dict[str, Field] = {
     ),
     "reference.circle.amplitude": Field(1.6, "m", "X_r = A [sin(w t + p1), sin(w t + p2)]", _pos),
     "reference.circle.omega": Field(0.4, "rad/s", "circle angular rate w", None),
-    "reference.circle.phase": _joint([-_PI / 6, _PI / 3], "rad", "circle phases p1, p2"),
+    "reference.circle.phase": _axis([-_PI / 6, _PI / 3], "rad", "circle phases p1, p2"),
     "reference.lemniscate.scale": Field(math.sqrt(2.0), "m", "lemniscate half-width a in X_r1 = a cos s / (sin^2 s + 1) + x0", _pos),
     "reference.lemniscate.time_scale": Field(2 * _PI, "s/rad", "s = t / time_scale (the paper's t / (2 pi))", _pos),
-    "reference.lemniscate.offset": _joint(
+    "reference.lemniscate.offset": _axis(
         [0.25, 0.8], "m", "lemniscate centre (x0, y0); lost with Eq. 87, our choice (docs/paper-deviations.md)"
     ),
     "reference.plane_circle.center": Field([], "m", "centre of the circle, one number per task axis (path = plane_circle)", None),
@@ -315,14 +321,14 @@ SCHEMA: dict[str, Field] = {
         None,
         CONTROLLERS.names,
     ),
-    "controller.Lambda_free": _joint([10.0, 10.0], "1/s", "Lambda in free space (Eq. 42, Step 3)", _pos),
-    "controller.Lambda_contact": _joint(
+    "controller.Lambda_free": _axis([10.0, 10.0], "1/s", "Lambda in free space (Eq. 42, Step 3)", _pos),
+    "controller.Lambda_contact": _axis(
         [0.1, 10.0],
         "m/(N s) on x, 1/s on y",
         "Lambda in contact (Eq. 42, Step 3); with fixes.stiffness_adaptation it acts as Lambda_x K_e_nominal / K_e_hat (D25)",
         _pos,
     ),
-    "controller.K_c1": _joint([500.0, 500.0], "N s/m", "K_c1 in the virtual control alpha (Eq. 50)", _pos),
+    "controller.K_c1": _axis([500.0, 500.0], "N s/m", "K_c1 in the virtual control alpha (Eq. 50)", _pos),
     "controller.K_c2": _joint([15.0, 15.0], "V/A", "K_c2 in the voltage law (Eq. 64)", _pos),
     "controller.rho_c1": Field(20.0, "N", "robust gain rho_c1 (Eq. 55)", _nonneg),
     "controller.rho_c2": Field(20.0, "V", "robust gain rho_c2 (Eq. 70)", _nonneg),
@@ -340,6 +346,20 @@ SCHEMA: dict[str, Field] = {
     "controller.tau_phi": Field(0.01, "s", "filter time constant of the derivative inside phi_alpha (Eq. 62)", _pos),
     "controller.tau_switch": Field(
         0.02, "s", "fade time of the reference velocity and the exit position error at a mode switch (fixes.bumpless_switch, D24)", _pos
+    ),
+    "controller.q_rest": Field(
+        [],
+        "rad",
+        "a redundant arm (more joints than task coordinates, D30): the posture its null-space term holds, one number per joint; "
+        "empty: initial.q (unused on a square arm)",
+        None,
+    ),
+    "controller.K_null": Field(
+        [],
+        "N m/rad",
+        "a redundant arm (D30): the null-space posture stiffness per joint, damped critically; empty: (2 rad/s)^2 times the "
+        "nominal joint inertia M0_ii(q_rest) (unused on a square arm)",
+        _nonneg,
     ),
     "controller.K_e_nominal": Field(
         2000.0,
@@ -552,8 +572,10 @@ PRESETS = (
     "case1_stiff_wall",
     "case1_soft_wall",
     "light_arm",
+    "planar3",
     "puma3",
     "puma6",
+    "panda",
 )
 
 #: Keys that hold a file path; in a scenario file they are relative to the file's folder.
@@ -599,11 +621,13 @@ class Each(float):
     """A per-joint key given one number: that number for every joint (:func:`expand`)."""
 
 
-def expand(cfg: dict[str, Any], n: int) -> None:
-    """Replace every per-joint value given as one number (:class:`Each`) by a list of ``n`` of it."""
+def expand(cfg: dict[str, Any], n: int, d: int | None = None) -> None:
+    """Replace every per-joint value given as one number (:class:`Each`) by a list of ``n`` of it
+    (``d`` of it for a per-task-axis key; d = n unless given)."""
     for key, v in cfg.items():
         if isinstance(v, Each):
-            cfg[key] = [float(v)] * n
+            axis = key in SCHEMA and SCHEMA[key].per_axis
+            cfg[key] = [float(v)] * (n if d is None or not axis else d)
 
 
 def coerce(key: str, value: Any) -> Any:

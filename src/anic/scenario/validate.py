@@ -55,7 +55,7 @@ from .._setup import configure
 from ..control.reference import Reference, sample
 from ..errors import ConfigError
 from ..world.robots.base import task_error
-from .arm import task_model
+from .arm import task_dim, task_model
 from .blocks import environment
 from .parts import arm, reference
 from .schema import SCHEMA
@@ -92,7 +92,7 @@ def check_scenario(cfg: dict[str, Any]) -> None:
 
 def _normal(cfg: dict[str, Any]) -> np.ndarray:
     """The wall's unit normal in task coordinates (default: the first task axis)."""
-    d = len(cfg["initial.q"])
+    d = task_dim(cfg)
     v = np.zeros(d)
     given = cfg["environment.normal"] or [1.0]
     v[: len(given)] = given  # a pose task: the normal of the position coordinates

@@ -31,7 +31,7 @@ from pathlib import Path
 from typing import Any
 
 from ..engine import Model
-from ..errors import ArgumentError
+from ..errors import ArgumentError, ConfigError
 from ..results.compare_report import overlay_figures, tables
 from ..results.rundir import RunResult, write
 from ..scenario.build import build
@@ -118,10 +118,16 @@ def compare(
     # every entry is named: a scenario's controller.kind (a tuned baseline's) does not pick one here
     cfg = {**resolve(source, overrides), "controller.kind": "anic"}
     results: dict[str, RunResult] = {}
+    skipped: dict[str, str] = {}
     t_all = time.perf_counter()
     for i, name in enumerate(names, 1):
         t0 = time.perf_counter()
-        c, m = known[name].make(cfg)
+        try:
+            c, m = known[name].make(cfg)
+        except ConfigError as e:  # an entry that does not apply to this scenario (e.g. a square-J equation on a redundant arm)
+            skipped[name] = str(e)
+            say(f"[{i}/{len(names)}] {name}: not applicable here: {e}")
+            continue
         res = run(config=c, model=m)
         results[name] = res
         if out is not None:
@@ -132,7 +138,7 @@ def compare(
         say(f"[{i}/{len(names)}] {name}: {el:.1f} s (ETA {eta:.0f} s){flag}")
     if out is not None:
         Path(out).mkdir(parents=True, exist_ok=True)
-        for name, text in tables(results, {n: known[n].doc for n in results}, source=str(source)).items():
+        for name, text in tables(results, {n: known[n].doc for n in results}, source=str(source), skipped=skipped).items():
             atomic_write(Path(out) / name, text)
         overlay_figures(results, Path(out), cfg)
     return results

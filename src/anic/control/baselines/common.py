@@ -8,6 +8,7 @@ import jax.numpy as jnp
 from ...world.motor import MotorParams
 from ...world.robots.base import inv
 from ..contact_mode import WallModel, update_mode
+from ..redundancy import Posture, osc_inverse
 
 #: Inner current-loop bandwidth ω_I [rad/s] (critically damped pair; K_pI = 2 ω_I L0 − R0, K_iI = ω_I² L0).
 CURRENT_BANDWIDTH = 300.0
@@ -18,11 +19,17 @@ def current_gains(motor: MotorParams, bandwidth: float = CURRENT_BANDWIDTH):
     return 2.0 * bandwidth * motor.L - motor.R, bandwidth**2 * motor.L
 
 
-def computed_torque(robot, q, dq_hat, a, F_ff):
-    """τ = M0 J⁻¹(a − J̇ x̂2) + C0 x̂2 + G0 + Jᵀ F_ff [N m] on the nominal model."""
+def computed_torque(robot, q, dq_hat, a, F_ff, posture: Posture | None = None):
+    """τ = M0 J⁻¹(a − J̇ x̂2) + C0 x̂2 + G0 + Jᵀ F_ff [N m] on the nominal model. On a redundant arm
+    (``posture``, D30) the operational-space form: J⁻¹ becomes the dynamically consistent inverse
+    J̄ = M0⁻¹ Jᵀ Λ (M0 J̄ = Jᵀ Λ, Λ the task-space inertia; :func:`anic.control.redundancy.osc_inverse`) and
+    the null-space posture torque N̄ᵀ τ_null is added, which gives no task acceleration on the nominal arm."""
     J = robot.jacobian(q)
-    v = inv(J) @ (a - robot.jacobian_dot(q, dq_hat) @ dq_hat)
-    return robot.mass(q) @ v + robot.coriolis(q, dq_hat) @ dq_hat + robot.gravity(q) + J.T @ F_ff
+    M = robot.mass(q)
+    b = a - robot.jacobian_dot(q, dq_hat) @ dq_hat
+    v = inv(J) @ b if posture is None else osc_inverse(J, M, posture) @ b
+    tau = M @ v + robot.coriolis(q, dq_hat) @ dq_hat + robot.gravity(q) + J.T @ F_ff
+    return tau if posture is None else tau + posture.torque(J, M, q, dq_hat)
 
 
 def current_loop(motor: MotorParams, K_p, K_i, integ, I_ref, I, dq_hat, dt):

@@ -13,6 +13,7 @@ from ...world.motor import MotorParams
 from ...world.robots.base import RobotModel, task_error
 from ..blocks import ControlInputs, Controller
 from ..contact_mode import update_mode_measured
+from ..redundancy import Posture
 from .common import computed_torque, current_gains, current_loop, reference_accel
 
 #: ForcePI: damping ratio of the arm-on-wall mode on the nominal wall, which sets D_n = 2 ζ sqrt(K_e,nom Λ_ref).
@@ -80,6 +81,7 @@ class ForcePI(Controller):
     F_on: Scalar  # [N]
     F_off: Scalar  # [N]
     t_lost: Scalar  # [s]
+    posture: Posture | None = None  # a redundant arm's null-space posture (D30); None: square
 
     SIGNALS: ClassVar[dict[str, tuple[str, str]]] = {"I_ref": ("A", "current reference of the inner loop, τ / K_T0")}
 
@@ -126,8 +128,8 @@ class ForcePI(Controller):
         )
 
     def init(self, n: int) -> ForcePIState:
-        z = jnp.zeros(n)
-        return ForcePIState(z, z, z, z, z, z, jnp.zeros(()), jnp.zeros(()))
+        z, zn = jnp.zeros(self.k_p.shape[0]), jnp.zeros(n)  # task coordinates d, joints n
+        return ForcePIState(z, z, z, z, zn, z, jnp.zeros(()), jnp.zeros(()))
 
     def step(self, state: ForcePIState, inputs: ControlInputs):
         s, i = state, inputs
@@ -148,7 +150,7 @@ class ForcePI(Controller):
         i_force = jnp.where(entered > 0.5, 0.0, s.i_force)
         a = S * (ddX_r + self.k_v * de + self.k_p * e + s.i_pos)
         F = S * i.F_e + c * (F_ref + self.K_pf * e_f + i_force - self.D_n * dXh)
-        tau = computed_torque(r, i.q, i.dq_hat, a, F)
+        tau = computed_torque(r, i.q, i.dq_hat, a, F, self.posture)
         I_ref = tau / self.motor.K_T
         u, i_cur = current_loop(self.motor, self.K_pI, self.K_iI, s.i_cur, I_ref, i.i_hat, i.dq_hat, i.dt)
         new = ForcePIState(

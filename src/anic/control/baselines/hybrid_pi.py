@@ -12,6 +12,7 @@ from ...world.motor import MotorParams
 from ...world.robots.base import RobotModel, inv, task_error
 from ..blocks import ControlInputs, Controller
 from ..contact_mode import WallModel
+from ..redundancy import Posture
 from .common import computed_torque, current_gains, current_loop, force_reference, reference_accel
 
 #: HybridPI: triple pole p_f [rad/s] of the force loop at the apparent mass HYBRID_LAMBDA_REF; sets K_pf, K_vf, K_if.
@@ -76,6 +77,7 @@ class HybridPI(Controller):
     K_pI: Vec  # [V/A]
     K_iI: Vec  # [V/(A s)]
     tau_force: Scalar
+    posture: Posture | None = None  # a redundant arm's null-space posture (D30); None: square
 
     SIGNALS: ClassVar[dict[str, tuple[str, str]]] = {"I_ref": ("A", "current reference of the inner loop, τ / K_T0")}
 
@@ -107,8 +109,8 @@ class HybridPI(Controller):
         )
 
     def init(self, n: int) -> HybridState:
-        z = jnp.zeros(n)
-        return HybridState(z, z, z, z, z, z, jnp.zeros(()))
+        z, zn = jnp.zeros(self.k_p.shape[0]), jnp.zeros(n)  # task coordinates d, joints n
+        return HybridState(z, z, z, z, zn, z, jnp.zeros(()))
 
     def step(self, state: HybridState, inputs: ControlInputs):
         s, X_r, dX_r, F_d, q, x2h, x3h, F_e, dt = (
@@ -127,8 +129,11 @@ class HybridPI(Controller):
         left = s.contact * (1.0 - c)
         S = 1.0 - c
         J = r.jacobian(q)
-        Jinv = inv(J)
-        Lam = jnp.diag(Jinv.T @ r.mass(q) @ Jinv)
+        if self.posture is None:
+            Jinv = inv(J)
+            Lam = jnp.diag(Jinv.T @ r.mass(q) @ Jinv)
+        else:  # a redundant arm: the task-space inertia (J M0⁻¹ Jᵀ)⁻¹ (D30)
+            Lam = jnp.diag(inv(J @ inv(r.mass(q)) @ J.T))
         i_force = jnp.where(entered > 0.5, Lam * s.i_pos, s.i_force)
         i_pos = jnp.where(left > 0.5, s.i_force / Lam, s.i_pos)
         ddX_r = reference_accel(dX_r, s.dX_prev, s.started, dt)
@@ -140,7 +145,7 @@ class HybridPI(Controller):
         a_p = ddX_r + self.k_v * de + self.k_p * e + i_pos
         F_cmd = F_ref + self.K_pf * e_f + i_force
         a = S * a_p - c * self.K_vf * dXh
-        tau = computed_torque(r, q, x2h, a, S * F_e + c * F_cmd)
+        tau = computed_torque(r, q, x2h, a, S * F_e + c * F_cmd, self.posture)
         I_ref = tau / self.motor.K_T
         u, i_cur = current_loop(self.motor, self.K_pI, self.K_iI, s.i_cur, I_ref, x3h, x2h, dt)
         new = HybridState(c, offset_next, i_pos + dt * S * self.k_i * e, i_force + dt * c * self.K_if * e_f, i_cur, dX_r, jnp.ones(()))

@@ -12,6 +12,7 @@ from ...world.motor import MotorParams
 from ...world.robots.base import RobotModel, task_error
 from ..blocks import ControlInputs, Controller
 from ..contact_mode import WallModel
+from ..redundancy import Posture
 from .common import computed_torque, current_gains, current_loop, force_reference, reference_accel
 
 #: ImpedanceCT: pole p_f [rad/s] of the contact (force) loop, a triple pole of
@@ -79,6 +80,7 @@ class ImpedanceCT(Controller):
     K_pI: Vec  # current loop P gain [V/A] (n,)
     K_iI: Vec  # current loop I gain [V/(A s)] (n,)
     tau_force: Scalar  # force-reference ramp [s]
+    posture: Posture | None = None  # a redundant arm's null-space posture (D30); None: square
 
     SIGNALS: ClassVar[dict[str, tuple[str, str]]] = {"I_ref": ("A", "current reference of the inner loop, τ / K_T0")}
 
@@ -107,8 +109,8 @@ class ImpedanceCT(Controller):
         )
 
     def init(self, n: int) -> ImpedanceState:
-        z = jnp.zeros(n)
-        return ImpedanceState(z, z, z, z, z, jnp.zeros(()))
+        z, zn = jnp.zeros(self.M_d.shape[0]), jnp.zeros(n)  # task coordinates d, joints n
+        return ImpedanceState(z, z, z, zn, z, jnp.zeros(()))
 
     def step(self, state: ImpedanceState, inputs: ControlInputs):
         s, X_r, dX_r, F_d, q, x2h, x3h, F_e, dt = (
@@ -133,7 +135,7 @@ class ImpedanceCT(Controller):
         e_f = F_ref - F_e
         D = free * self.D_d + c * self.D_c
         a = free * ddX_r + (D * de + free * self.K_d * e + s.i_task + c * e_f - free * F_e) / self.M_d
-        tau = computed_torque(r, q, x2h, a, F_e)
+        tau = computed_torque(r, q, x2h, a, F_e, self.posture)
         I_ref = tau / self.motor.K_T
         u, i_cur = current_loop(self.motor, self.K_pI, self.K_iI, s.i_cur, I_ref, x3h, x2h, dt)
         i_task = s.i_task + dt * (free * self.K_I * e + c * self.K_fi * e_f)

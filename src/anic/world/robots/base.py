@@ -4,8 +4,9 @@ A robot model is an immutable pytree with the functions of Eqs. (7), (12)-(13):
 ``mass(q)`` M(q), ``coriolis(q, dq)`` C(q, q̇) (Christoffel form, so that Ṁ - 2C is
 skew, Property 2), ``gravity(q)`` G(q), ``fk(q)`` X = P(q), ``jacobian(q)`` J(q) and
 ``jacobian_dot(q, dq)`` J̇(q, q̇), and optionally ``forward_dynamics(q, dq, tau)``, a closed form
-of q̈ = M⁻¹(τ − C q̇ − G) (:func:`forward_dynamics`). The observer and the controller need a square,
-invertible J (task space of dimension n, Sec. 2.2). ``check_robot`` tests a model
+of q̈ = M⁻¹(τ − C q̇ − G) (:func:`forward_dynamics`). The paper's controller needs a square,
+invertible J (task space of dimension n, Sec. 2.2); an arm with more joints than task coordinates gets
+J's dynamically consistent inverse and a null-space term instead (:mod:`anic.control.redundancy`, D30). ``check_robot`` tests a model
 numerically, as Gymnasium's ``check_env`` tests an environment, and raises :class:`anic.RobotModelError`.
 """
 
