@@ -124,3 +124,16 @@ def test_montecarlo_and_tune_on_a_redundant_arm(tmp_path):
     assert res["generations"] == 1 and res["runs"] == 12
     before = res["before"]["heldout"]
     assert before["invalid"] == 0 and before["diverged"] == 0 and before["objective"] < 10.0
+
+
+def test_the_realtime_controller_of_a_redundant_arm_reproduces_the_simulation():
+    """RealtimeController on planar3: q per joint (3) and F_e per task axis (2) in, 3 voltages out, the same as
+    the simulated loop's when fed its recorded measurements (no noise or delay in the preset)."""
+    cfg = resolve("planar3", {"simulation.duration": 0.3})
+    ctrl = anic.RealtimeController(cfg)
+    sig = {k: np.asarray(v) for k, v in anic.simulate(anic.build(cfg))[0].items()}
+    us = np.array([ctrl.step(sig["q"][k], sig["F_meas"][k]) for k in range(sig["t"].size)])
+    assert us.shape == (300, 3) and ctrl.healthy
+    np.testing.assert_allclose(us, sig["u"], rtol=1e-6, atol=1e-6 * np.abs(sig["u"]).max())
+    with pytest.raises(anic.ArgumentError, match=r"F_e.*expected 2 values \(one per task axis\)"):
+        ctrl.step(sig["q"][0], np.zeros(3))

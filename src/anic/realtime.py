@@ -68,7 +68,8 @@ class RealtimeController:
             cfg = source if isinstance(source, dict) else resolve(source, overrides, variant)
             self.model = build(cfg)
         m = self.model
-        self.n = int(m.q0.shape[0])
+        self.n = int(m.q0.shape[0])  # joints
+        self.d = int(np.shape(m.reference.X0)[0])  # task coordinates (fewer than n on a redundant arm)
         self._frame = None if m.reference.frame is None else np.asarray(m.reference.frame)
         self.dt = float(m.dt)
         _, os0, cs0, _ = init_state(m)
@@ -108,8 +109,8 @@ class RealtimeController:
         # the model is a constant of the compiled function: a call passes 4 small arrays; the jitted
         # function (not its ``Compiled`` object) takes JAX's C++ dispatch path
         self._step = jax.jit(_step)
-        z = np.zeros(self.n)
-        jax.block_until_ready(self._step(x0, np.zeros(3), np.bool_(False), np.int64(0), z, z, z))  # compile now
+        z, zd = np.zeros(self.n), np.zeros(self.d)
+        jax.block_until_ready(self._step(x0, np.zeros(3), np.bool_(False), np.int64(0), z, zd, z))  # compile now
         self._unravel = unravel
         self._init = jax.jit(lambda q0: ravel_pytree(init_state(m.replace(q0=q0))[1:3])[0])
         self.reset()
@@ -126,10 +127,12 @@ class RealtimeController:
         self.k = 0
         self.failed_at: int | None = None  # sample index of the divergence, if any
 
-    def _vector(self, name: str, v) -> np.ndarray:
+    def _vector(self, name: str, v, size: int | None = None) -> np.ndarray:
+        size = self.n if size is None else size
         a = np.asarray(v, dtype=np.float64)
-        if a.shape != (self.n,):
-            raise ArgumentError(name, f"expected {self.n} values (one per joint or task axis), got shape {a.shape}")
+        if a.shape != (size,):
+            per = "joint" if size == self.n and name != "F_e" else "task axis"
+            raise ArgumentError(name, f"expected {size} values (one per {per}), got shape {a.shape}")
         if not np.isfinite(a).all():
             raise ArgumentError(name, f"must be finite, got {a.tolist()}")
         return a
@@ -139,7 +142,7 @@ class RealtimeController:
         axes) in, armature voltages u [V] out; the internal sample counter advances by one.
         ``current`` [A], the measured armature currents, is required by a controller built for a
         current sensor (the baselines: ``model.measured_current``) and refused by the others."""
-        F = self._vector("F_e", F_e)
+        F = self._vector("F_e", F_e, self.d)
         if self._frame is not None:  # task axes -> the told wall's frame (controller.normal_nominal), in which the controller works
             F = self._frame @ F
         if self.model.measured_current:
