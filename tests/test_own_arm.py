@@ -271,9 +271,10 @@ def test_figures_of_a_spatial_arm_have_a_panel_per_axis_and_a_3d_path():
     r = anic.run(config=cfg)
     figs = dict(build_figures(r.signals, r.weights, cfg, case="puma3"))
     try:
-        assert len(figs) == 7
-        by_name = {k.split("_", 1)[1]: f for k, f in figs.items()}
+        assert len(figs) == 8  # the paper's seven and the voltages
+        by_name = {k.split("_", 1)[-1]: f for k, f in figs.items()}
         assert len(by_name["positions"].axes) == 3 and len(by_name["current_errors"].axes) == 3
+        assert len(by_name["voltages"].axes) == 3  # one panel per motor
         titles = [ax.get_title() for ax in by_name["positions"].axes]
         assert all(t.startswith(f"({c})") and "direction" in t for t, c in zip(titles, "abc"))
         assert "t1" in titles[1]  # the table's normal is -z: the axes are the wall frame's n, t1, t2
