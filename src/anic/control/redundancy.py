@@ -2,7 +2,8 @@
 arm with a pose task). The paper's derivation (Sec. 2.2, Eqs. 13, 41-71) assumes a square, invertible
 Jacobian; for n > d two things change, the same in the ANIC and in the baselines (docs/paper-deviations.md, D30):
 
-1. **J⁻¹ becomes a damped pseudo-inverse** (:func:`task_inverse`),
+1. **J⁻¹ becomes a damped inverse**: the controllers use the dynamically consistent J̄ (:func:`osc_inverse`);
+   :func:`task_inverse` is its kinematic counterpart (unweighted), with the same damping rule,
 
        J⁺ = Jᵀ (J Jᵀ + λ² I_d)⁻¹,   λ² = λ²_max (1 − w/w₀)² for w < w₀, else 0,
 

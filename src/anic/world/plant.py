@@ -76,7 +76,7 @@ def rhs(p: PlantParams, t, x: PlantState, u):
     """Time derivative of the plant state under voltage u (Eqs. 7-8)."""
     r = p.robot
     q, dq, i = x.q, x.dq, x.i
-    X, J = r.fk(q), r.jacobian(q)  # once, not in each consumer (docs/performance.md)
+    X, J = r.fk(q), r.jacobian(q)
     F_e = p.environment.force(X, matvec(J, dq))
     tau = torque(p.motor, i) - friction(p, dq) - p.disturbance.tau(t) - rmatvec(J, F_e)
     ddq = forward_dynamics(r, q, dq, tau)
