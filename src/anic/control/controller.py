@@ -38,6 +38,7 @@ from __future__ import annotations
 
 from typing import ClassVar
 
+import jax
 import jax.numpy as jnp
 
 from .._pytree import Pytree, pytree, static
@@ -205,9 +206,12 @@ K_PRIOR = 1e-10
 
 
 def one_kernel(*arrays):
-    """The identity. It marks the groups that an optimisation barrier would compute in one CPU kernel
-    (docs/performance.md); the barrier is off since a full CI process segfaulted in XLA's compile with it."""
-    return tuple(arrays)
+    """The arrays (of one shape), computed together: stacked behind an optimisation barrier, XLA:CPU
+    evaluates them in one kernel, once, where it would otherwise give each its own kernel or recompute
+    them inside every consumer (a layout choice, the values are the same; on CPU the loop's cost is its
+    number and size of kernels, docs/performance.md)."""
+    v = jax.lax.optimization_barrier(jnp.stack(arrays))
+    return tuple(v[i] for i in range(len(arrays)))
 
 
 def stiffness_estimate(p: ANIC, s: ControllerState):
@@ -226,7 +230,7 @@ def robust_term(rho, z, eps, boundary_layer: bool):
 def step(p: ANIC, s: ControllerState, X_r, dX_r, F_d, q, x2h, x3h, F_e, dt):
     """One control sample: returns ``(new_state, u [V], outputs)``."""
     r = p.robot
-    X, J = r.fk(q), r.jacobian(q)
+    X, J = jax.lax.optimization_barrier((r.fk(q), r.jacobian(q)))  # computed once, not in each consumer (one_kernel)
     M0 = None if p.posture is None else r.mass(q)
     Jinv = inv(J) if p.posture is None else p.posture.inverse(J, M0)  # J⁻¹, or a redundant arm's J̄ (D30)
     dXh = matvec(J, x2h)

@@ -14,6 +14,7 @@ block (:mod:`anic.world.contact`) evaluated on the *actual* kinematics, in the w
 
 from __future__ import annotations
 
+import jax
 import jax.numpy as jnp
 
 from .._pytree import Pytree, pytree
@@ -76,7 +77,7 @@ def rhs(p: PlantParams, t, x: PlantState, u):
     """Time derivative of the plant state under voltage u (Eqs. 7-8)."""
     r = p.robot
     q, dq, i = x.q, x.dq, x.i
-    X, J = r.fk(q), r.jacobian(q)
+    X, J = jax.lax.optimization_barrier((r.fk(q), r.jacobian(q)))  # once, not in each consumer (docs/performance.md)
     F_e = p.environment.force(X, matvec(J, dq))
     tau = torque(p.motor, i) - friction(p, dq) - p.disturbance.tau(t) - rmatvec(J, F_e)
     ddq = forward_dynamics(r, q, dq, tau)
