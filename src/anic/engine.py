@@ -41,7 +41,7 @@ from jax.flatten_util import ravel_pytree
 
 from . import metrics as met
 from ._pytree import Pytree, pytree, static
-from ._setup import configure
+from ._setup import configure, on_release
 from ._types import Scalar, Vec
 from .control import reference as ref_mod
 from .control.blocks import CORE_OUTPUTS, ControlInputs, Controller, Observer, ObserverInputs
@@ -357,6 +357,7 @@ _run_jit = jax.jit(_run)
 _run_batch_jit = jax.jit(jax.vmap(_run))
 _run_metrics_batch_jit = jax.jit(jax.vmap(_run_metrics))
 _COMPILED: dict[Any, Any] = {}
+on_release(_COMPILED.clear)  # dropped with JAX's caches near the memory-map limit (anic._setup)
 
 
 def compiled(m: Model):
