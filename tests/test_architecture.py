@@ -27,7 +27,7 @@ FLOORS = [
 ]
 #: the scenario floor's own order: schema data below the syntaxes and the arm, below the pieces of a
 #: model, the registrations, validation, resolution and the builder
-SCENARIO = ["registry", "schema", "specs", "arm", "parts", "blocks", "validate", "resolve", "build"]
+SCENARIO = ["registry", "schema", "specs", "arm", "parts", "blocks", "validate", "design", "resolve", "build"]
 #: modules that import heavy or optional packages: imported where they are needed (plotting, extras)
 LAZY_MODULES = {"anic.results.figures", "anic.results.animate"}
 LAZY_PACKAGES = {"mujoco", "pinocchio", "dask", "matplotlib", "mpl_toolkits", "PIL"}

@@ -22,6 +22,7 @@ from .._setup import configure
 from ..errors import ConfigError, one_line
 from .arm import TWO_LINK, is_pose, joint_count, robot_chain, task_dim
 from .blocks import environment
+from .design import DESIGNED, design
 from .parts import read_csv
 from .registry import CONTROLLERS, OBSERVERS
 from .schema import FIXES, PATH_KEYS, PRESETS, SCHEMA, TABLE1_OBSERVER, TWO_LINK_KEYS, Each, coerce, expand, unknown
@@ -115,12 +116,13 @@ def _preset_text(name: str) -> str:
     return resources.files("anic.scenario.presets").joinpath(f"{name}.toml").read_text()
 
 
-def load_scenario(source: str | Path, _seen: tuple[str, ...] = ()) -> dict[str, Any]:
+def load_scenario(source: str | Path, _seen: tuple[str, ...] = (), *, origin: dict[str, str] | None = None) -> dict[str, Any]:
     """Read a preset name (``case1``) or a TOML file into a flat dict of overrides.
 
     A file may name a scenario to start from with a top-level ``base`` key: a preset
     (``base = "case2"``) or another scenario file, relative to this file's folder
-    (``base = "../light_arm.toml"``; ``anic tune`` writes its tuned.toml so).
+    (``base = "../light_arm.toml"``; ``anic tune`` writes its tuned.toml so). With ``origin``, each
+    key is mapped there to the arm (``robot.urdf``, "" for the paper's) of the file that wrote it.
     """
     src = str(source)
     if src in PRESETS:
@@ -137,6 +139,7 @@ def load_scenario(source: str | Path, _seen: tuple[str, ...] = ()) -> dict[str, 
         if isinstance(flat.get(key), str) and flat[key] and not Path(flat[key]).is_absolute():
             flat[key] = str(Path(str(here.joinpath(flat[key]))).resolve())
     base = flat.pop("base", None)
+    own = list(flat)
     if base is not None:
         me = src if src in PRESETS else str(Path(src).resolve())
         if not isinstance(base, str):
@@ -152,8 +155,18 @@ def load_scenario(source: str | Path, _seen: tuple[str, ...] = ()) -> dict[str, 
             base = str(path.resolve())
         if base in (*_seen, me):
             raise ConfigError("base", f"{base!r} is its own base (through {' -> '.join((*_seen, me))}); remove the loop")
-        flat = {**load_scenario(base, (*_seen, me)), **flat}
+        flat = {**load_scenario(base, (*_seen, me), origin=origin), **flat}
+    if origin is not None:
+        origin.update(dict.fromkeys(own, _arm_id(flat.get("robot.urdf", ""))))
     return flat
+
+
+def _arm_id(urdf: Any) -> str:
+    return str(Path(urdf).resolve()) if isinstance(urdf, str) and urdf else ""
+
+
+#: gains belong to the arm they were written for: a base's are not inherited by a scenario of another arm
+ARM_GAINS = (*DESIGNED, "controller.design")
 
 
 def resolve(source: str | Path | None = "case1", overrides: dict[str, Any] | None = None, variant: str | None = None) -> dict[str, Any]:
@@ -164,7 +177,10 @@ def resolve(source: str | Path | None = "case1", overrides: dict[str, Any] | Non
     """
     configure()
     cfg = {k: f.default for k, f in SCHEMA.items()}
-    given = load_scenario(source) if source is not None else {}
+    origin: dict[str, str] = {}
+    given = load_scenario(source, origin=origin) if source is not None else {}
+    arm = _arm_id((overrides or {}).get("robot.urdf", given.get("robot.urdf", "")))
+    given = {k: v for k, v in given.items() if k not in ARM_GAINS or origin.get(k, arm) == arm}  # written for another arm
     cfg = apply_overrides(cfg, given, each=False)
     if variant is not None:
         cfg = apply_overrides(cfg, variant_overrides(variant), each=False)
@@ -183,8 +199,26 @@ def resolve(source: str | Path | None = "case1", overrides: dict[str, Any] | Non
                     f"{'; use plant.actual.mass_scale or plant.actual.payload' if prefix == 'plant.actual' and name != 'g' else ''}"
                     f"{'; use robot.gravity' if name == 'g' else ''}); remove it",
                 )
+    if cfg["robot.urdf"] and "controller.design" not in written:
+        cfg["controller.design"] = "auto"  # a URDF arm's default (the paper's arm: Table 1's gains are its design)
+    auto = [k for k in DESIGNED if k not in written] if cfg["controller.design"] == "auto" else []
+    for key in auto:  # sized for the arm before the checks (their values come from the design below)
+        if SCHEMA[key].per_joint:
+            cfg[key] = [cfg[key][0]] * (task_dim(cfg) if SCHEMA[key].per_axis else joint_count(cfg))
     _check_consistency(cfg)
+    _designed(cfg, given, auto, overrides or {})
     return cfg
+
+
+def _designed(cfg: dict[str, Any], given: dict[str, Any], auto: list[str], overrides: dict[str, Any]) -> None:
+    """``controller.design = "auto"``: the keys ``auto`` (of :data:`anic.scenario.design.DESIGNED`, those the
+    scenario does not set) from the nominal model (on the paper's two-link arm only when asked for)."""
+    kept = [k for k in given.get("controller.designed", []) if k in DESIGNED and k not in overrides]  # a saved scenario's record
+    if auto:
+        values = design(cfg)
+        for key in auto:
+            cfg[key] = coerce(key, values[key])
+    cfg["controller.designed"] = [k for k in DESIGNED if k in {*kept, *auto}]
 
 
 #: per-axis keys that a single reference path reads (checked only when it is selected)
@@ -316,6 +350,8 @@ def to_toml(cfg: dict[str, Any], version: str | None = None, comments: bool = Tr
         line = f"{name} = {val}"
         if comments:
             line += f"  # [{f.unit}] {f.doc}"
+            if key in cfg.get("controller.designed", ()):
+                line = f"{name} = {val}  # [{f.unit}] DESIGNED from the model (controller.design = auto, anic.scenario.design): {f.doc}"
         sections.setdefault(sect, []).append(line)
     head = []
     if version is not None:

@@ -347,6 +347,24 @@ SCHEMA: dict[str, Field] = {
     "controller.tau_switch": Field(
         0.02, "s", "fade time of the reference velocity and the exit position error at a mode switch (fixes.bumpless_switch, D24)", _pos
     ),
+    "controller.design": Field(
+        "manual",
+        "-",
+        "where the gains come from (default: auto on a URDF arm, manual on the paper's two-link arm): auto = designed from the nominal model (K_c1, K_c2, rho_c1, rho_c2, the boundary "
+        "layers, Lambda, the observer's poles, baselines.lambda_ref; anic.scenario.design, docs/own-arm.md) for every one "
+        "of those keys the scenario does not set; manual = "
+        "the schema's defaults (the paper's Table 1) for the keys not set. Gains a base scenario wrote for another arm "
+        "(another robot.urdf) are not inherited",
+        None,
+        ("auto", "manual"),
+    ),
+    "controller.designed": Field(
+        [],
+        "-",
+        "written by resolve, read by nobody: the keys controller.design = auto computed in this scenario (ignored on input)",
+        lambda v: None if all(k in SCHEMA for k in v) else "must list scenario keys (it is written by resolve)",
+        items="string",
+    ),
     "controller.q_rest": Field(
         [],
         "rad",
