@@ -52,12 +52,15 @@ def main():
             k2 = ", ".join(f"{x:.1f}" for x in sorted(set(cfg["controller.K_c2"])))
             rows.append([f"`{arm}` auto", *_cells(m), f"K_c1 = [{k1}], K_c2 ∈ {{{k2}}}, Λ = {cfg['controller.Lambda_free'][0]:g}"])
             print(rows[-1], flush=True)
-            if arm != "user":
+            if arm == "user":  # what 0.7 ran: the gains of its base, puma3's hand design
+                puma = {k: v for k, v in load_scenario("puma3").items() if k in ARM_GAINS}
+                hand = anic.run(None, {**_auto(arm, tmp), **puma, "simulation.duration": 50.0}).metrics
+                rows.append(["`user` with puma3's hand gains (what 0.7 ran)", *_cells(hand), "its base's, written for another arm"])
+            else:
                 hand = anic.run(arm, {"simulation.duration": 50.0}).metrics
-                rows.append(
-                    [f"`{arm}` as the preset writes it", *_cells(hand), "hand design" if arm != "light_arm" else "Table 1 (the paper's)"]
-                )
-                print(rows[-1], flush=True)
+                how = "hand design" if arm != "light_arm" else "Table 1 (the paper's)"
+                rows.append([f"`{arm}` as the preset writes it", *_cells(hand), how])
+            print(rows[-1], flush=True)
     head = "| arm, gains | position RMS (free) | force RMS (contact) | peak |u| | RMS voltage step | designed gains |\n|---|---:|---:|---:|---:|---|\n"
     table = (
         head

@@ -1,6 +1,7 @@
 """A user's own 3-joint arm, written here and nowhere else (issue 20, point 3): yaw-pitch-pitch, full
 inertia tensors with off-diagonal terms, offset joints and centres of mass, links 4 / 3 / 1.5 kg, gears
-120 / 110 / 100 on the PUMA's motors (``base = "puma3"``), pressing a board tilted 15 deg. No gain
+120 / 110 / 100 on the PUMA's motors (``base = "puma3"``) with small rotors (2e-5 kg m², the PUMA's are
+10x), pressing a board tilted 15 deg. No gain
 is set: what runs is what ``controller.design = "auto"`` makes of the model."""
 
 from __future__ import annotations
@@ -41,6 +42,8 @@ def keys(path) -> dict:
         "robot.end_effector": "tool0",
         "plant.nominal.gear": [120.0, 110.0, 100.0],
         "plant.actual.gear": [120.0, 110.0, 100.0],
+        "plant.nominal.rotor_inertia": [2e-5, 2e-5, 2e-5],  # kg m^2: small servo motors (the PUMA's are 10x)
+        "plant.actual.rotor_inertia": [2e-5, 2e-5, 2e-5],
         "plant.friction.viscous": [2.0, 2.0, 1.0],
         "plant.friction.coulomb": [3.0, 3.0, 1.5],
         "initial.q": Q0,

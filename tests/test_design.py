@@ -81,6 +81,16 @@ def test_the_apparent_mass_is_what_the_arm_answers_a_push_with(user):
         assert 10.0 / (J @ ddq)[k] == pytest.approx(m_k, rel=1e-9)
 
 
+def test_what_0_7_ran_on_this_arm_diverges_and_the_design_does_not(user):
+    """0.7 gave this arm its base's gains, puma3's hand design: it diverges within 0.1 s (the issue's
+    first run diverged at 0.09 s). The design's first 0.5 s run does not (and stays below 100 V)."""
+    puma = {k: v for k, v in load_scenario("puma3").items() if k in ARM_GAINS}
+    m = anic.run(user, {"simulation.duration": 0.5, **puma}).metrics
+    assert m["diverged"] and m["diverged_at_s"] < 0.1
+    r = anic.run(user, {"simulation.duration": 0.5})
+    assert not r.metrics["diverged"] and np.abs(np.asarray(r.signals["u"])).max() < 100.0
+
+
 def test_each_rule_follows_the_model(user):
     base = resolve(user, {"simulation.duration": 1.0})
     heavy = resolve(user, {"simulation.duration": 1.0, "plant.nominal.rotor_inertia": [400e-6] * 3})
