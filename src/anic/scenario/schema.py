@@ -520,7 +520,7 @@ SCHEMA: dict[str, Field] = {
         items="string",
     ),
     "tune.weights": Field(
-        ["rms_pos_err_free_m=1", "rms_force_err_contact_N=1", "rms_orient_err_free_rad=1", "voltage_excess=1", "rms_voltage_step_V=0.01"],
+        ["rms_pos_err_free_m=1", "rms_force_err_contact_N=1", "rms_orient_err_free_rad=1", "voltage_excess=1", "rms_voltage_step_V=0.1"],
         "-",
         "objective terms METRIC=WEIGHT: a run scores the sum of weight * metric / scale (scales in docs/tuning.md)",
         None,
