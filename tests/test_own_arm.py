@@ -44,6 +44,7 @@ def paper_arm_keys(tmp_path, yaw=0.0):
         "robot.task_axes": ["x", "y"],
         "robot.gravity": [g * math.sin(yaw), -g * math.cos(yaw), 0.0],
         "plant.actual.mass_scale": [1.2, 1.1],
+        "controller.design": "manual",  # Table 1's gains, as Case 1 (a URDF arm's default would design them)
     }
 
 
