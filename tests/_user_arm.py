@@ -35,7 +35,7 @@ TILT = math.radians(15.0)
 def keys(path) -> dict:
     """Scenario overrides for the arm (on ``base = "puma3"``), with the URDF written to ``path``."""
     path.write_text(URDF)
-    # a board tilted 15 deg about x, 2 cm below where the circle's lowest point would be: the arm presses it
+    # the board's normal, tilted 15 deg about x (into the board; place() sets where it is)
     n = [0.0, math.sin(TILT), -math.cos(TILT)]
     return {
         "robot.urdf": str(path),

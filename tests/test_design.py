@@ -55,6 +55,8 @@ def test_a_new_arm_gets_every_gain_from_its_model_not_from_its_base(user):
     np.testing.assert_allclose(np.array(cfg["controller.K_c1"]) / m, w_v, **close)
     np.testing.assert_allclose((R + np.array(cfg["controller.K_c2"]) + cfg["controller.layer_gain2"]) / L * dt, D.CURRENT_POLE_DT, **close)
     np.testing.assert_allclose(cfg["controller.Lambda_free"], w_v / D.POSITION_SEPARATION, **close)
+    normal = anic.SCHEMA["controller.Lambda_contact"].default[0]  # the force loop's, kept
+    np.testing.assert_allclose(cfg["controller.Lambda_contact"], [normal] + [w_v / D.POSITION_SEPARATION] * 2, **close)
     assert cfg["controller.layer_gain1"] == pytest.approx(w_v * m.min(), rel=1e-3)
     assert cfg["baselines.lambda_ref"] == pytest.approx(m[0], rel=1e-3)
     g1, g2, g3 = cfg["observer.gains"]

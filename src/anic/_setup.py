@@ -71,14 +71,12 @@ def release_compiled(*, force: bool = False) -> bool:
     when something was compiled since the last look. Returns whether it dropped them (and says so
     on stderr). Programs still referenced (a live ``RealtimeController``) stay in memory."""
     global _checked, released
-    if not force:
-        if _compiles == _checked:
-            return False
-        _checked = _compiles
-        limit, held = _map_limit(), map_count()
-        if limit is None or held is None or held < MAP_SHARE * limit:
-            return False
-    _checked, held = _compiles, map_count()
+    if not force and _compiles == _checked:
+        return False
+    _checked = _compiles
+    limit, held = _map_limit(), map_count()
+    if not force and (limit is None or held is None or held < MAP_SHARE * limit):
+        return False
     for hook in _release_hooks:
         hook()
     jax.clear_caches()

@@ -12,15 +12,17 @@ sample period), never from the actual plant:
    K_c2 = 1.5 L/dt - R - rho_c2/eps2 (at least ``K_C2_MIN``).
 2. **Task velocity loop** (Eqs. 49-55): z1 is a task velocity error pushed by K_c1 z1 through Jᵀ; along
    task axis k the arm answers with its apparent mass m_k = 1 / (J M0⁻¹ Jᵀ)_kk at q(0) (M0 with the
-   rotors' N² J_m, in the wall's frame). K_c1,k = ``OMEGA_V`` m_k puts that loop at 150 rad/s, a decade
-   below the current loop (paper arm: 250-375 rad/s with Table 1's 500 N s/m; the hand designs of
-   puma3, planar3 and the Panda 64-415 rad/s; the light rods diverge at 375-900). The robust term's
-   gain inside its boundary layer adds to K_c1: rho_c1 / eps1 = ``OMEGA_V`` min_k m_k, and rho_c1 is
-   small (``RHO_C1``, 2 N: the term switches on the observer's velocity estimate, and 20 N chattered at
-   38 V RMS on planar3).
-3. **Observer** (Eq. 27): a triple pole at ``OMEGA_O`` = 40 rad/s (g = 3w, 3w², w³; the corrected
-   default, D3), lowered to 0.1/dt for slow sampling. It sits above the position loop (Lambda = 10 1/s,
-   not designed) and below the velocity loop: the estimate is model-based between injections.
+   rotors' N² J_m, in the wall's frame). K_c1,k = w_v m_k with w_v = (1.5/dt) / ``SEPARATION``, a decade
+   below the current loop (150 rad/s at 1 ms; paper arm: 250-375 rad/s with Table 1's 500 N s/m; the
+   hand designs of puma3, planar3 and the Panda 64-415 rad/s; the light rods diverge at 375-900). The
+   robust term's gain inside its boundary layer adds to K_c1: rho_c1 / eps1 = w_v min_k m_k, and rho_c1
+   is small (``RHO_C1``, 2 N: the term switches on the observer's velocity estimate, and 20 N chattered
+   at 38 V RMS on planar3).
+3. **Position loop** (Eq. 42): Lambda = w_v / ``POSITION_SEPARATION`` (20 1/s at 1 ms) in free space and
+   on the tangential axes in contact; the normal's Lambda_contact keeps its value (the force loop's).
+   **Observer** (Eq. 27): a triple pole at ``OMEGA_O`` = 40 rad/s (g = 3w, 3w², w³; the corrected
+   default, D3), lowered to 0.1/dt for slow sampling: above the position loop and below the velocity
+   loop (the estimate is model-based between injections).
 4. **Baselines**: ``baselines.lambda_ref``, the apparent mass along the wall normal for which the
    hybrid/force loops are designed, is m along the normal at q(0) (as the Panda's preset sets by hand).
 
@@ -91,14 +93,14 @@ def design(cfg: dict[str, Any]) -> dict[str, Any]:
     d = len(m)
     out = {
         "controller.Lambda_free": [lam] * d,
-        "controller.Lambda_contact": [float(cfg["controller.Lambda_contact"][0])] + [lam] * (d - 1),  # the normal's kept
-        "controller.K_c1": [float(x) for x in w_v * m],
-        "controller.K_c2": [float(x) for x in K_c2],
+        "controller.Lambda_contact": [cfg["controller.Lambda_contact"][0]] + [lam] * (d - 1),  # the normal's kept
+        "controller.K_c1": w_v * m,
+        "controller.K_c2": K_c2,
         "controller.rho_c1": RHO_C1,
         "controller.rho_c2": RHO_C2,
-        "controller.layer_gain1": float(w_v * m.min()),
+        "controller.layer_gain1": w_v * m.min(),
         "controller.layer_gain2": RHO_C2 / EPS2,
         "observer.gains": [3.0 * w_o, 3.0 * w_o**2, w_o**3],
-        "baselines.lambda_ref": float(m[0]),
+        "baselines.lambda_ref": m[0],
     }
     return {k: _r(v) for k, v in out.items()}

@@ -349,9 +349,12 @@ def to_toml(cfg: dict[str, Any], version: str | None = None, comments: bool = Tr
         f = SCHEMA[key]
         line = f"{name} = {val}"
         if comments:
-            line += f"  # [{f.unit}] {f.doc}"
-            if key in cfg.get("controller.designed", ()):
-                line = f"{name} = {val}  # [{f.unit}] DESIGNED from the model (controller.design = auto, anic.scenario.design): {f.doc}"
+            designed = (
+                "DESIGNED from the model (controller.design = auto, anic.scenario.design): "
+                if key in cfg.get("controller.designed", ())
+                else ""
+            )
+            line += f"  # [{f.unit}] {designed}{f.doc}"
         sections.setdefault(sect, []).append(line)
     head = []
     if version is not None:

@@ -361,7 +361,7 @@ SCHEMA: dict[str, Field] = {
     "controller.designed": Field(
         [],
         "-",
-        "written by resolve, read by nobody: the keys controller.design = auto computed in this scenario (ignored on input)",
+        "written by resolve, read by nobody: the keys controller.design = auto computed (a saved scenario's list is kept, less the keys --set overrides)",
         lambda v: None if all(k in SCHEMA for k in v) else "must list scenario keys (it is written by resolve)",
         items="string",
     ),
