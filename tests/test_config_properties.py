@@ -123,7 +123,14 @@ def bad_values(key):
     wrong_len = st.lists(FINITE, max_size=5).filter(lambda v: len(v) != n)
     if n == 0:  # empty by default (robot-dependent lengths): any other length fails on the two-link arm,
         # but for the wall's normal, one per task axis (2 on the two-link arm) is a valid direction
-        ok_len = {"environment.normal": {2}, "controller.normal_nominal": {2}, "environment.edge_t1": {1}}.get(key, set())
+        # and a redundant arm's posture keys take one number per joint (2 on the two-link arm)
+        ok_len = {
+            "environment.normal": {2},
+            "controller.normal_nominal": {2},
+            "environment.edge_t1": {1},
+            "controller.q_rest": {2},
+            "controller.K_null": {2},
+        }.get(key, set())
         return st.one_of(
             JUNK, st.booleans(), FINITE, wrong_len.filter(lambda v: len(v) not in ok_len), st.lists(TEXT, min_size=1, max_size=2)
         )
