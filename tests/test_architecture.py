@@ -15,14 +15,14 @@ SRC = Path(__file__).resolve().parents[1] / "src" / "anic"
 
 #: the floors, bottom up: a module may import only from its floor or those below it
 FLOORS = [
-    ("anic._version", "anic._pytree", "anic._types", "anic._setup", "anic.errors"),
+    ("anic._version", "anic._pytree", "anic._types", "anic._setup", "anic.errors", "anic._registration"),
     ("anic.world",),
     ("anic.control",),
     ("anic.metrics", "anic.engine"),
     ("anic.scenario",),
     ("anic.results",),
     ("anic.studies",),
-    ("anic.realtime", "anic.twin"),
+    ("anic.realtime", "anic.twin", "anic.envs"),
     ("anic.cli", "anic"),
 ]
 #: the scenario floor's own order: schema data below the syntaxes and the arm, below the pieces of a
@@ -30,7 +30,7 @@ FLOORS = [
 SCENARIO = ["registry", "schema", "specs", "arm", "parts", "blocks", "validate", "design", "resolve", "build"]
 #: modules that import heavy or optional packages: imported where they are needed (plotting, extras)
 LAZY_MODULES = {"anic.results.figures", "anic.results.animate"}
-LAZY_PACKAGES = {"mujoco", "pinocchio", "dask", "matplotlib", "mpl_toolkits", "PIL"}
+LAZY_PACKAGES = {"mujoco", "pinocchio", "dask", "matplotlib", "mpl_toolkits", "PIL", "gymnasium"}
 
 
 def _module(path: Path) -> str:

@@ -18,12 +18,15 @@ draws the package):
   same loop against MuJoCo: :mod:`anic.twin` (needs ``anic[mujoco]``)
 - errors: :class:`AnicError` and its kinds :class:`ConfigError`, :class:`ArgumentError`,
   :class:`RobotModelError`, :class:`StudyDirError`
+- Gymnasium environments (``anic[gym]``): :mod:`anic.envs`; ``import anic`` registers
+  ``anic/Contact-v0`` for ``gymnasium.make`` when Gymnasium is installed
 - :func:`configure`: float64 and the XLA:CPU flag, which the entry points above set on first use;
   ``import anic`` itself changes nothing in the process.
 """
 
 from ._pytree import pytree as pytree
 from ._pytree import static as static
+from ._registration import register_gym as _register_gym
 from ._setup import configure as configure
 from ._version import __version__ as __version__
 from .control.blocks import ControlInputs as ControlInputs
@@ -68,6 +71,8 @@ from .world.robots import Planar2 as Planar2
 from .world.robots import check_robot as check_robot
 from .world.robots.chain import Chain as Chain
 from .world.robots.chain import load_robot as load_robot
+
+_register_gym()  # anic/Contact-v0 for gymnasium.make, when Gymnasium is installed (anic.envs)
 
 __all__ = [
     "CONTROLLERS",

@@ -1,0 +1,191 @@
+"""The environment as pure functions over explicit state: :func:`reset` and :func:`step`.
+
+One step is one control period of the engine's loop (:mod:`anic.engine`), with the controller
+block's voltage replaced by the agent's action (or added to it, ``residual=True``):
+
+1. the observation of sample k: the measured q_m(t_k), F_m(t_k) (the scenario's sensor models:
+   noise, quantisation, force filter) and the reference X_r, Ẋ_r, F_d at t_k;
+2. u_k = action (``residual``: the controller block's voltage from the same measurements + action),
+   clipped to the action bound, then the drive's limit (``actuator.voltage_limit``);
+3. the drive's delay queue, the observer block's step with the applied voltage, the plant RK4 over
+   [t_k, t_(k+1)] with u held (:func:`anic.world.plant.rk4_step`), the measurement of sample k + 1.
+
+These are the engine's own functions (:func:`anic.engine.update`, :func:`anic.world.sensors.measure`,
+the observer block's ``step``), so driving the environment with :class:`anic.RealtimeController`'s
+voltages reproduces ``anic run`` (tests/test_gym.py).
+
+**Reward** (:class:`Task`): the per-sample form of ``anic tune``'s objective (docs/tuning.md). Where
+the tuner scores a run by sum_k w_k RMS_k / s_k, sample k is rewarded
+
+    r_k = -(1/N) [ w_pos free_k |E_pos|² / s_pos²  +  w_orient free_k |E_rot|² / s_orient²
+                   + w_force settled_k (F_d,n - F_e,n)² / s_force²
+                   + w_volt late_k (max(0, max_j |u_j| / V_lim - 1) + saturated_k)
+                   + w_chatter late_k |u_k - u_(k-1)|² / (1 V)² ]
+
+with N the episode's samples, E = X_r - X (actual position, in the told wall's frame), F_e the actual
+force, so that the return of a whole episode is minus the weighted mean squares of the tuner's terms.
+The windows follow the *task*, not a controller's mode (an agent has none): ``free_k`` while the
+reference is outside the told wall (x_r,n < ``controller.x_e_nominal``) and t >= 2 s, ``settled_k``
+from 0.5 s after the reference crossed into it, ``late_k`` from t = 1 s (as the metrics,
+docs/metrics.md). A divergence (a non-finite state, or a state or u beyond ``simulation.max_state``)
+ends the episode (``terminated``) with the tuner's penalty -P (2 - t/T), P = ``tune.divergence_penalty``;
+the states are then held.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+from jax.flatten_util import ravel_pytree
+
+from .._pytree import Pytree, pytree, static
+from .._types import Scalar, Vec
+from ..control.blocks import ObserverInputs
+from ..engine import Model, _healthy, init_state, references, update
+from ..metrics import CONTACT_SETTLE_S, FREE_AFTER_S, OBSERVER_AFTER_S
+from ..world import plant as plant_mod
+from ..world import sensors as sens
+
+__all__ = ["EnvState", "Task", "observe", "reset", "step"]
+
+
+@pytree
+class Task(Pytree):
+    """The reward's constants and the action bound (module docstring); a leaf per number."""
+
+    x_e: Scalar  # the told wall's position along its normal [m] (controller.x_e_nominal)
+    s_pos: Scalar  # [m] montecarlo.success_pos_m
+    s_force: Scalar  # [N] montecarlo.success_force_N
+    s_orient: Scalar  # [rad]
+    w_pos: Scalar
+    w_orient: Scalar
+    w_force: Scalar
+    w_volt: Scalar
+    w_chatter: Scalar
+    v_lim: Scalar  # [V] for the voltage-excess term (0: off)
+    u_bound: Scalar  # [V] the action box: actuator.voltage_limit, else simulation.voltage_plausible
+    penalty: Scalar  # tune.divergence_penalty
+    duration: Scalar  # [s] T
+    n_pos: int = static(default=2)  # position coordinates of the task (the rest: rotation vector)
+
+
+@pytree
+class EnvState(Pytree):
+    """Everything one environment carries from a step to the next."""
+
+    k: jax.Array  # sample index (int64)
+    plant: plant_mod.PlantState
+    observer: object
+    controller: object
+    aux: dict  # the force filter's state and the drive's delay queue (engine.init_state)
+    q_m: Vec  # measured joint positions of sample k [rad]
+    F_m: Vec  # measured force of sample k, told wall's frame [N]
+    inside: Scalar  # 1 while the reference is beyond the told wall
+    t_entry: Scalar  # [s] when the reference last crossed into it
+    u_prev: Vec  # [V] the previous applied voltage (chatter term)
+    done: jax.Array  # bool: the episode has ended (terminated or truncated)
+
+
+def _contact_force(m: Model, ps):
+    return m.plant.environment.force(m.plant.robot.fk(ps.q), m.plant.robot.jacobian(ps.q) @ ps.dq)
+
+
+def reset(m: Model) -> EnvState:
+    """The state of sample 0: the scenario's initial plant, observer and controller states, measured."""
+    ps, os_, cs, aux = init_state(m)
+    q_m, F_m, F_filt = sens.measure(m.sensors, aux["F_filt"], jnp.zeros((), jnp.int64), ps.q, _contact_force(m, ps), m.dt)
+    n = ps.q.shape[0]
+    return EnvState(
+        k=jnp.zeros((), jnp.int64),
+        plant=ps,
+        observer=os_,
+        controller=cs,
+        aux=dict(aux, F_filt=F_filt),
+        q_m=q_m,
+        F_m=F_m,
+        inside=jnp.zeros(()),
+        t_entry=jnp.asarray(jnp.inf),
+        u_prev=jnp.zeros(n),
+        done=jnp.array(False),
+    )
+
+
+def observe(m: Model, s: EnvState, estimates: bool) -> dict:
+    """The observation of sample k (module docstring, step 1), in the scenario's task coordinates (the
+    told wall's frame turned back: what a force sensor on the arm and the TOML's reference give)."""
+    X_r, dX_r, F_d = references(m, s.k * m.dt)
+    R = m.reference.frame
+    back = (lambda v: v) if R is None else (lambda v: R.T @ v)
+    obs = dict(q=s.q_m, F_e=back(s.F_m), X_r=back(X_r), dX_r=back(dX_r), F_d=back(F_d))
+    if estimates:
+        est = m.observer.estimate(s.observer)
+        obs.update(q_hat=est.q, dq_hat=est.dq, i_hat=est.i)
+    return obs
+
+
+def step(m: Model, task: Task, s: EnvState, action, residual: bool = False):
+    """One control period (module docstring). Returns ``(state, reward, terminated, truncated, u, u_model)``:
+    ``u`` [V] the voltage applied at sample k, ``u_model`` [V] the controller block's (zero unless ``residual``)."""
+    k, t = s.k, s.k * m.dt
+    ps, os_, cs, aux = s.plant, s.observer, s.controller, s.aux
+    refs = references(m, t)
+    X_r, _, F_d = refs
+    if residual:
+        x2 = ps.dq if m.true_states else None
+        x3 = ps.i if (m.true_states or m.measured_current) else None
+        cs2, u_model, _ = update(m, k, os_, cs, s.q_m, s.F_m, refs, x2=x2, x3=x3)
+    else:
+        cs2, u_model = cs, jnp.zeros_like(ps.q)
+    u_cmd = sens.saturate(m.actuator, jnp.clip(u_model + action, -task.u_bound, task.u_bound))
+    if m.actuator.delay_samples:
+        queue = jnp.concatenate([aux["u_queue"], u_cmd[None]])
+        u, queue = queue[0], queue[1:]
+    else:
+        u, queue = u_cmd, aux["u_queue"]
+    os2, _ = m.observer.step(os_, ObserverInputs(q=s.q_m, u=u, F_e=s.F_m, dt=m.dt))
+    ps2 = plant_mod.rk4_step(m.plant, t, ps, u, m.dt, m.substeps)
+    q_m2, F_m2, F_filt2 = sens.measure(m.sensors, aux["F_filt"], k + 1, ps2.q, _contact_force(m, ps2), m.dt)
+
+    # reward of sample k (module docstring)
+    X = m.plant.robot.fk(ps.q)
+    F_e = _contact_force(m, ps)
+    E = X_r - X
+    P = task.n_pos
+    inside = X_r[0] >= task.x_e
+    t_entry = jnp.where(inside & (s.inside < 0.5), t, s.t_entry)
+    free = (~inside) & (t >= FREE_AFTER_S)
+    settled = inside & (t - t_entry >= CONTACT_SETTLE_S)
+    late = t >= OBSERVER_AFTER_S
+    v_lim = jnp.maximum(task.v_lim, 1e-300)
+    excess = jnp.maximum(0.0, jnp.max(jnp.abs(u)) / v_lim - 1.0) + jnp.any(jnp.abs(u) >= v_lim * (1 - 1e-9))
+    excess = jnp.where(task.v_lim > 0, excess, 0.0)
+    chatter = jnp.where(k > 0, jnp.sum((u - s.u_prev) ** 2), 0.0)
+    cost = (
+        task.w_pos * free * jnp.sum(E[:P] ** 2) / task.s_pos**2
+        + task.w_orient * free * jnp.sum(E[P:] ** 2) / task.s_orient**2
+        + task.w_force * settled * (F_d[0] - F_e[0]) ** 2 / task.s_force**2
+        + late * (task.w_volt * excess + task.w_chatter * chatter)
+    )
+    n_steps = m.n_steps
+    reward = -cost / n_steps
+
+    new = EnvState(
+        k=k + 1,
+        plant=ps2,
+        observer=os2,
+        controller=cs2,
+        aux=dict(F_filt=F_filt2, u_queue=queue),
+        q_m=q_m2,
+        F_m=F_m2,
+        inside=inside.astype(jnp.float64),
+        t_entry=t_entry,
+        u_prev=u,
+        done=jnp.array(False),
+    )
+    healthy = _healthy(m, (ps2, os2), u, flat=ravel_pytree((ps2, os2, cs2))[0])
+    terminated = ~healthy
+    reward = jnp.where(terminated, reward - task.penalty * (2.0 - t / task.duration), reward)
+    new = jax.tree_util.tree_map(lambda old, x: jnp.where(terminated, old, x), s, new)  # a divergence holds the states
+    truncated = (~terminated) & (k + 1 >= n_steps)
+    new = new.replace(done=terminated | truncated)
+    return new, reward, terminated, truncated, u, u_model

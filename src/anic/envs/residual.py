@@ -1,0 +1,41 @@
+"""``ResidualANIC``: the agent's action is added to the scenario's controller's voltage.
+
+::
+
+    env = anic.envs.ResidualANIC(gymnasium.make("anic/Contact-v0", scenario="case1"))
+    obs, info = env.reset(seed=0)
+    obs, r, term, trunc, info = env.step(np.zeros(2))   # zero action: the ANIC exactly
+
+The controller block of the scenario (the NAO + ANIC by default, or the baseline ``controller.kind``
+names) runs inside the environment's compiled step on the same measurements the agent sees, and the
+applied voltage u = clip(u_controller + action) is what the observer is fed and the plant receives,
+as a residual policy on a real drive would be. ``info["u_model"]`` is the controller's part.
+"""
+
+from __future__ import annotations
+
+import gymnasium
+import numpy as np
+from gymnasium import spaces
+
+from ..errors import ArgumentError
+from .contact import ContactEnv
+
+__all__ = ["ResidualANIC"]
+
+
+class ResidualANIC(gymnasium.Wrapper):
+    """Wrap an ``anic/Contact-v0`` environment so that its action is a residual voltage [V] on top of
+    the scenario's controller. ``bound`` [V] sets the residual's box (default: the environment's action
+    bound); the applied voltage is clipped to the environment's bound and the drive's limit as before."""
+
+    def __init__(self, env: gymnasium.Env, bound: float | None = None):
+        base = env.unwrapped
+        if not isinstance(base, ContactEnv):
+            raise ArgumentError("env", f"ResidualANIC wraps an anic/Contact-v0 environment, got {type(base).__name__}")
+        super().__init__(env)
+        b = float(base.task.u_bound) if bound is None else float(bound)
+        if not (b > 0 and np.isfinite(b)):
+            raise ArgumentError("bound", f"must be a positive number of volts, got {bound!r}")
+        base.set_residual(True)
+        self.action_space = spaces.Box(-b, b, (base.n,), np.float64)

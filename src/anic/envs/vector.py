@@ -1,0 +1,132 @@
+"""``ContactVectorEnv``: B ``anic/Contact-v0`` environments stepped in one compiled call.
+
+::
+
+    envs = gymnasium.make_vec("anic/Contact-v0", num_envs=1024, vectorization_mode="vector_entry_point",
+                              scenario="case1", randomize=True)
+    obs, info = envs.reset(seed=0)                     # obs["q"].shape == (1024, 2)
+    obs, rewards, terminated, truncated, info = envs.step(actions)   # actions: (1024, 2) [V]
+
+Each lane is :mod:`anic.envs.core` under ``jax.vmap``: the same functions as :class:`ContactEnv`, so
+lane j of a batch equals a single environment given the same plant and actions (tests/test_gym.py).
+Autoreset is Gymnasium's default ``next-step`` mode: the step after a lane terminated or truncated
+resets that lane (its observation is the reset one, reward 0, not done). With ``randomize=True``,
+:meth:`reset` draws one Monte Carlo plant per lane (runs i_j of the scenario's ``montecarlo.perturb``
+set, the i_j drawn from the seeded generator, or ``options={"draws": [...]}``); an autoreset lane
+starts again on its own plant. ``residual=True`` is :class:`ResidualANIC`'s mode for every lane.
+docs/performance.md measures the steps per second at B = 1, 64 and 1024.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from .._setup import configure
+from ..engine import stack
+from ..errors import ArgumentError
+from . import core
+from .contact import ContactEnv, _numpy
+
+__all__ = ["ContactVectorEnv"]
+
+
+def _compile(residual: bool, estimates: bool, batched_model: bool):
+    m_axis = 0 if batched_model else None
+
+    def one_reset(m):
+        s = core.reset(m)
+        return s, core.observe(m, s, estimates)
+
+    def one_step(m, task, s, a):
+        s0 = core.reset(m)
+        s2, r, term, trunc, u, _ = core.step(m, task, s, a, residual)
+        was = s.done  # next-step autoreset: a lane that ended last step starts again now
+        s2 = jax.tree_util.tree_map(lambda x0, x: jnp.where(was, x0, x), s0, s2)
+        return s2, core.observe(m, s2, estimates), jnp.where(was, 0.0, r), term & ~was, trunc & ~was, u
+
+    reset = jax.jit(jax.vmap(one_reset, in_axes=(m_axis,)))
+    step = jax.jit(jax.vmap(one_step, in_axes=(m_axis, None, 0, 0)))
+    return reset, step
+
+
+class ContactVectorEnv(VectorEnv):
+    """``num_envs`` environments of one scenario (module docstring); the arguments are :class:`ContactEnv`'s."""
+
+    metadata = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        scenario: str | Path | dict = "case1",
+        overrides: dict[str, Any] | None = None,
+        *,
+        variant: str | None = None,
+        randomize: bool = False,
+        estimates: bool = False,
+        residual: bool = False,
+        **keys: Any,
+    ):
+        configure()
+        if not (isinstance(num_envs, int | np.integer) and num_envs >= 1):
+            raise ArgumentError("num_envs", f"must be a whole number >= 1, got {num_envs!r}")
+        # one single environment holds the scenario, its checks, the spaces and the draws
+        self.single = ContactEnv(scenario, overrides, variant=variant, randomize=randomize, estimates=estimates, residual=residual, **keys)
+        self.num_envs = int(num_envs)
+        self.cfg, self.task, self.n, self.dt = self.single.cfg, self.single.task, self.single.n, self.single.dt
+        self.randomize = bool(randomize)
+        self.single_action_space = self.single.action_space
+        self.single_observation_space = self.single.observation_space
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self._reset_fn, self._step_fn = _compile(residual, estimates, self.randomize)
+        self.models = self.single.model
+        self.draws: list[int] | None = None
+        self._state = None
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        if seed is not None:
+            self._np_random, self._np_random_seed = seeding.np_random(seed)
+        options = options or {}
+        unknown = set(options) - {"draws"}
+        if unknown:
+            raise ArgumentError(
+                "options", f"unknown option(s) {sorted(unknown)}; the vector environment takes 'draws' (Monte Carlo run indices)"
+            )
+        if self.randomize:
+            draws = options.get("draws")
+            if draws is None:
+                draws = [int(x) for x in self.np_random.integers(0, 2**31 - 1, self.num_envs)]
+            elif len(draws) != self.num_envs:
+                raise ArgumentError("options", f"'draws' needs {self.num_envs} run indices (one per lane), got {len(draws)}")
+            picked = [self.single._draw(int(i)) for i in draws]
+            self.draws = [i for i, _ in picked]
+            self.models = stack([m for _, m in picked])
+        elif "draws" in options:
+            raise ArgumentError("options", "'draws' picks Monte Carlo plants: make the environment with randomize=True")
+        self._state, obs = self._reset_fn(self.models)
+        return _numpy(obs), {}
+
+    def step(self, actions):
+        if self._state is None:
+            raise ArgumentError("step", "call reset() first")
+        a = np.asarray(actions, dtype=np.float64)
+        if a.shape != (self.num_envs, self.n):
+            raise ArgumentError(
+                "actions", f"expected shape ({self.num_envs}, {self.n}): armature voltages [V] per lane and joint, got {a.shape}"
+            )
+        if not np.isfinite(a).all():
+            raise ArgumentError(
+                "actions", "must be finite; lanes with NaN or inf: " + str(np.flatnonzero(~np.isfinite(a).all(axis=1)).tolist())
+            )
+        self._state, obs, r, term, trunc, u = self._step_fn(self.models, self.task, self._state, a)
+        u = np.asarray(u)
+        return _numpy(obs), np.asarray(r), np.asarray(term), np.asarray(trunc), {"u": u, "_u": np.ones(self.num_envs, bool)}
+

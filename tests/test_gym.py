@@ -1,0 +1,238 @@
+"""anic/Contact-v0 (anic.envs): tested as its users test it (Gymnasium's checker, equivalence with
+``anic run``, seeding, random policies, bad actions) and against the engine's own numbers."""
+
+from __future__ import annotations
+
+import jax
+import numpy as np
+import pytest
+
+gymnasium = pytest.importorskip("gymnasium")
+
+import anic  # noqa: E402  (registers anic/Contact-v0)
+from anic.envs import ContactEnv, ContactVectorEnv, ResidualANIC  # noqa: E402
+from anic.metrics import CONTACT_SETTLE_S, FREE_AFTER_S, OBSERVER_AFTER_S  # noqa: E402
+
+SHORT = {"simulation.duration": 5.0}  # s: through the first contact of Case 1 (the reference meets the wall at 3.7 s)
+#: sensors and drive as a real arm has them: noise, force filter, a 1-sample delay, a voltage limit (the
+#: encoder's quantisation is tested apart: 1e-16 apart, two compiled programs can round a q to neighbouring counts)
+REAL = {
+    **SHORT,
+    "sensors.q_noise_std": 1e-5,
+    "sensors.force_noise_std": 0.05,
+    "sensors.force_filter_tau": 0.002,
+    "actuator.delay_samples": 1,
+    "actuator.voltage_limit": 300.0,
+}
+
+
+def _signals(cfg):
+    return jax.tree_util.tree_map(np.asarray, anic.simulate(anic.build(cfg))[0])
+
+
+def _episode(env, policy, seed=0):
+    obs, info = env.reset(seed=seed)
+    rec = {"obs": [obs], "u": [], "r": [], "info": []}
+    done = False
+    while not done:
+        obs, r, term, trunc, info = env.step(policy(obs))
+        rec["obs"].append(obs)
+        rec["u"].append(info["u"])
+        rec["r"].append(r)
+        rec["info"].append(info)
+        done = term or trunc
+    rec["terminated"], rec["truncated"] = term, trunc
+    return rec
+
+
+@pytest.fixture(scope="module")
+def short_env():
+    return ContactEnv("case1", **SHORT)
+
+
+def test_make_registers_the_id_and_gymnasiums_checker_passes():
+    env = gymnasium.make("anic/Contact-v0", scenario="case1", **{"simulation.duration": 0.2})
+    assert env.spec.id == "anic/Contact-v0" and isinstance(env.unwrapped, ContactEnv)
+    from gymnasium.utils.env_checker import check_env
+
+    check_env(env.unwrapped, skip_render_check=True)  # raises on any failed check
+    residual = ResidualANIC(gymnasium.make("anic/Contact-v0", scenario="case1", **{"simulation.duration": 0.2}))
+    check_env(residual.unwrapped, skip_render_check=True)
+
+
+def test_driving_it_with_the_realtime_controller_reproduces_anic_run(short_env):
+    """The environment stepped with RealtimeController's voltages (from the observations only) gives
+    ``anic run``'s voltages, positions and measured forces to 1e-9 of their scale."""
+    cfg = anic.resolve("case1", SHORT)
+    sig = _signals(cfg)
+    ctrl = anic.RealtimeController(cfg)
+    ctrl.reset()
+    rec = _episode(short_env, lambda o: ctrl.step(o["q"], o["F_e"]))
+    assert rec["truncated"] and not rec["terminated"] and len(rec["u"]) == short_env.n_steps
+    u = np.array(rec["u"])
+    q = np.array([o["q"] for o in rec["obs"][:-1]])
+    F = np.array([o["F_e"] for o in rec["obs"][:-1]])
+    X_r = np.array([o["X_r"] for o in rec["obs"][:-1]])
+    assert np.max(np.abs(u - sig["u"])) <= 1e-9 * np.max(np.abs(sig["u"]))
+    assert np.max(np.abs(q - sig["q"])) <= 1e-9
+    assert np.max(sig["F_meas"][:, 0]) > 5.0  # the run reached the wall
+    assert np.max(np.abs(F - sig["F_meas"])) <= 1e-9 * np.max(np.abs(sig["F_meas"]))
+    np.testing.assert_allclose(X_r, sig["X_r"], rtol=0, atol=1e-12)
+
+
+def test_the_return_is_the_per_sample_form_of_the_tuners_objective(short_env):
+    """The episode's return, recomputed with numpy from ``anic run``'s signals by the documented formula."""
+    cfg = anic.resolve("case1", SHORT)
+    sig = _signals(cfg)
+    env = ResidualANIC(ContactEnv("case1", **SHORT))
+    rec = _episode(env, lambda o: np.zeros(2))
+    t, N = sig["t"], len(sig["t"])
+    inside = sig["X_r"][:, 0] >= cfg["controller.x_e_nominal"]
+    entry = np.maximum.accumulate(np.where(inside & ~np.r_[False, inside[:-1]], t, -np.inf))
+    free = ~inside & (t >= FREE_AFTER_S)
+    settled = inside & (t - entry >= CONTACT_SETTLE_S)
+    late = t >= OBSERVER_AFTER_S
+    du2 = np.r_[0.0, np.sum(np.diff(sig["u"], axis=0) ** 2, axis=1)]
+    e2 = np.sum((sig["X_r"] - sig["X"]) ** 2, axis=1)
+    f2 = (sig["F_d"][:, 0] - sig["F_e"][:, 0]) ** 2
+    cost = free * e2 / cfg["montecarlo.success_pos_m"] ** 2 + settled * f2 / cfg["montecarlo.success_force_N"] ** 2 + 0.1 * late * du2
+    assert settled.sum() > 500 and free.sum() > 1000
+    np.testing.assert_allclose(np.array(rec["r"]), -cost / N, rtol=1e-7, atol=1e-15)
+    # the ANIC does far better than holding the motors at 0 V
+    zero = _episode(short_env, lambda o: np.zeros(2))
+    assert sum(zero["r"]) < 100 * sum(rec["r"]) < 0
+
+
+def test_residual_zero_action_is_the_controller_with_real_sensors_and_drive():
+    """ResidualANIC with zero action gives ``anic run``'s voltages with noise, quantisation, the force
+    filter, a delay and a voltage limit on: the sensor and drive models are the engine's; the
+    controller's part of the voltage is in info. The encoder: observed q on its counts."""
+    cfg = anic.resolve("case1", REAL)
+    sig = _signals(cfg)
+    env = ResidualANIC(gymnasium.make("anic/Contact-v0", scenario="case1", **REAL))
+    rec = _episode(env, lambda o: np.zeros(2))
+    u = np.array(rec["u"])
+    assert np.max(np.abs(u - sig["u"])) <= 1e-9 * np.max(np.abs(sig["u"]))
+    F = np.array([o["F_e"] for o in rec["obs"][:-1]])
+    assert np.max(np.abs(F - sig["F_meas"])) <= 1e-9 * np.max(np.abs(sig["F_meas"]))
+    assert np.std(np.diff(F[:3000, 1])) > 0  # the noise is there
+    # the delay: the applied voltage is the controller's of the sample before
+    u_model = np.array([i["u_model"] for i in rec["info"]])
+    np.testing.assert_allclose(u[1:], np.clip(u_model[:-1], -300, 300), rtol=0, atol=1e-12)
+    # a residual adds to the controller's voltage
+    env.reset(seed=0)
+    _, _, _, _, info0 = env.step(np.zeros(2))
+    env.reset(seed=0)
+    _, _, _, _, info1 = env.step(np.array([0.5, -0.25]))
+    np.testing.assert_allclose(info1["u_model"], info0["u_model"], rtol=0, atol=0)  # the delay holds 0 V at sample 0
+    assert np.array_equal(info1["u"], np.zeros(2))
+    _, _, _, _, info2 = env.step(np.array([0.5, -0.25]))
+    np.testing.assert_allclose(info2["u"], np.clip(info1["u_model"] + [0.5, -0.25], -300, 300), rtol=0, atol=1e-12)
+    # the encoder: the observed q lies on its counts, within half a count of the arm's q
+    enc = ContactEnv("case1", **{"simulation.duration": 0.2, "sensors.encoder_counts": 4096})
+    step = 2 * np.pi / 4096
+    o, _ = enc.reset(seed=0)
+    for _ in range(100):
+        o, *_ = enc.step(np.array([3.0, -2.0]))
+    q = np.asarray(enc.state.plant.q)
+    np.testing.assert_allclose(o["q"] / step, np.round(o["q"] / step), rtol=0, atol=1e-9)
+    assert np.all(np.abs(o["q"] - q) <= step / 2 + 1e-12) and np.any(o["q"] != q)
+
+
+def test_seeded_randomisation_draws_one_monte_carlo_plant_per_episode():
+    env = ContactEnv("case1", randomize=True, **{"simulation.duration": 0.3})
+    a = [env.reset(seed=3)[0]["q"] for _ in range(1)] + [None]
+    draw3, m3 = env.draw, env.model
+    a[1] = env.reset(seed=3)[0]["q"]
+    assert env.draw == draw3 and np.array_equal(a[0], a[1])  # the same seed, the same plant and start
+    np.testing.assert_array_equal(np.asarray(env.model.plant.motor.R), np.asarray(m3.plant.motor.R))
+    env.reset(seed=4)
+    assert env.draw != draw3 and not np.array_equal(np.asarray(env.model.plant.motor.R), np.asarray(m3.plant.motor.R))
+    # a chosen draw is run i of `anic montecarlo` (the same sampler)
+    from anic.scenario.specs import parse_spec
+    from anic.studies.batch import prepare
+
+    env.reset(options={"draw": 17})
+    cfg = env.cfg
+    mc = prepare(cfg, [parse_spec(s) for s in cfg["montecarlo.perturb"]], cfg["montecarlo.seed"], 17).model
+    np.testing.assert_array_equal(np.asarray(env.model.plant.motor.R), np.asarray(mc.plant.motor.R))
+    np.testing.assert_array_equal(np.asarray(env.model.q0), np.asarray(mc.q0))
+    with pytest.raises(anic.ArgumentError, match="draw"):
+        ContactEnv("case1", **{"simulation.duration": 0.3}).reset(options={"draw": 1})
+
+
+def test_random_policies_run_whole_episodes_and_divergence_ends_one():
+    env = gymnasium.make("anic/Contact-v0", scenario="case1", **{"simulation.duration": 0.5})
+    env.action_space.seed(0)
+    for seed in range(2):
+        rec = _episode(env, lambda o: env.action_space.sample(), seed=seed)
+        assert rec["terminated"] or rec["truncated"]
+        assert np.all(np.isfinite(rec["r"])) and all(np.all(np.isfinite(o["q"])) for o in rec["obs"])
+    # 1000 V held on both motors drives the arm beyond simulation.max_state: terminated, with the tuner's penalty
+    env = ContactEnv("case1", **{"simulation.duration": 5.0, "simulation.max_state": 50.0})
+    rec = _episode(env, lambda o: np.full(2, 1000.0))
+    assert rec["terminated"] and not rec["truncated"] and len(rec["r"]) < env.n_steps
+    t = rec["info"][-1]["diverged_at_s"]
+    assert rec["r"][-1] < -1000.0 * (2 - t / 5.0) * 0.999
+    assert all(np.all(np.isfinite(v)) for v in rec["obs"][-1].values())  # the states are held, not NaN
+    with pytest.raises(anic.ArgumentError, match="reset"):
+        env.step(np.zeros(2))
+
+
+@pytest.mark.parametrize(
+    "action, match", [(np.zeros(3), "expected 2 armature voltages"), (np.array([0.0, np.nan]), "finite"), ([[1.0, 2.0]], "shape")]
+)
+def test_bad_actions_are_refused_by_name(short_env, action, match):
+    short_env.reset(seed=0)
+    with pytest.raises(anic.ArgumentError, match=match) as e:
+        short_env.step(action)
+    assert "`action`" in str(e.value)
+
+
+def test_out_of_box_actions_are_clipped_to_the_documented_bound():
+    env = ContactEnv("case1", **{"simulation.duration": 0.1})
+    assert env.action_space.high.tolist() == [1000.0, 1000.0]  # simulation.voltage_plausible: no actuator limit is set
+    env.reset(seed=0)
+    _, _, _, _, info = env.step(np.array([5000.0, -1e6]))
+    assert info["u"].tolist() == [1000.0, -1000.0]
+    limited = ContactEnv("case1", **{"simulation.duration": 0.1, "actuator.voltage_limit": 24.0})
+    assert limited.action_space.high.tolist() == [24.0, 24.0]
+
+
+def test_a_reward_term_without_a_per_sample_form_is_refused():
+    with pytest.raises(anic.ConfigError, match="max_abs_force_err_contact_N has no per-sample form"):
+        ContactEnv("case1", **{"simulation.duration": 0.1, "tune.weights": ["rms_pos_err_free_m=1", "max_abs_force_err_contact_N=1"]})
+
+
+def test_the_vector_env_steps_lanes_as_single_environments_and_autoresets():
+    """Lane j of a batch equals a single environment on the same Monte Carlo plant with the same
+    actions; a lane whose episode ended starts again at the next step (Gymnasium's next-step mode)."""
+    keys = {"simulation.duration": 0.05}
+    envs = gymnasium.make_vec(
+        "anic/Contact-v0", num_envs=3, vectorization_mode="vector_entry_point", scenario="case1", randomize=True, **keys
+    )
+    assert isinstance(envs.unwrapped, ContactVectorEnv)
+    obs, _ = envs.reset(options={"draws": [5, 9, 11]})
+    single = ContactEnv("case1", randomize=True, **keys)
+    rng = np.random.default_rng(0)
+    actions = rng.uniform(-20, 20, (50, 3, 2))
+    lane_obs, lane_r = [obs], []
+    for k in range(50):
+        o, r, term, trunc, info = envs.step(actions[k])
+        lane_obs.append(o)
+        lane_r.append(r)
+        assert trunc.tolist() == [k == 49] * 3 and not term.any()
+    for j, draw in enumerate([5, 9, 11]):
+        o, _ = single.reset(options={"draw": draw})
+        np.testing.assert_array_equal(o["q"], lane_obs[0]["q"][j])
+        for k in range(50):
+            o, r, *_ = single.step(actions[k, j])
+            np.testing.assert_allclose(o["q"], lane_obs[k + 1]["q"][j], rtol=1e-12, atol=1e-14)
+            np.testing.assert_allclose(r, lane_r[k][j], rtol=1e-12, atol=1e-18)
+    o, r, term, trunc, _ = envs.step(np.zeros((3, 2)))  # the step after the end: reset observation, reward 0
+    np.testing.assert_array_equal(o["q"], lane_obs[0]["q"])
+    assert r.tolist() == [0.0] * 3 and not (term | trunc).any()
+    with pytest.raises(anic.ArgumentError, match="expected shape \\(3, 2\\)"):
+        envs.step(np.zeros(2))
+    with pytest.raises(anic.ArgumentError, match="lanes with NaN"):
+        envs.step(np.array([[0.0, 0.0], [np.nan, 0.0], [0.0, 0.0]]))
