@@ -22,7 +22,7 @@ FLOORS = [
     ("anic.scenario",),
     ("anic.results",),
     ("anic.studies",),
-    ("anic.realtime", "anic.twin", "anic.envs"),
+    ("anic.realtime", "anic.twin", "anic.envs", "anic.report"),
     ("anic.cli", "anic"),
 ]
 #: the scenario floor's own order: schema data below the syntaxes and the arm, below the pieces of a
@@ -30,7 +30,7 @@ FLOORS = [
 SCENARIO = ["registry", "schema", "specs", "arm", "parts", "blocks", "validate", "design", "resolve", "build"]
 #: modules that import heavy or optional packages: imported where they are needed (plotting, extras)
 LAZY_MODULES = {"anic.results.figures", "anic.results.animate"}
-LAZY_PACKAGES = {"mujoco", "pinocchio", "dask", "matplotlib", "mpl_toolkits", "PIL", "gymnasium"}
+LAZY_PACKAGES = {"mujoco", "pinocchio", "dask", "matplotlib", "mpl_toolkits", "PIL", "gymnasium", "plotly"}
 
 
 def _module(path: Path) -> str:

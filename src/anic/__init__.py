@@ -8,7 +8,8 @@ draws the package):
 - numerics: :func:`build`, :func:`simulate`, :func:`simulate_batch`, :func:`stack`, :class:`Model`,
   :data:`SIGNALS`, :func:`signal_table`
 - runs and studies: :func:`run`, :func:`write_run`, :func:`read_run`, :class:`RunResult`,
-  :func:`compute_metrics`, :func:`compare`, :func:`run_study` (Monte Carlo), :func:`tune` (CMA-ES)
+  :func:`compute_metrics`, :func:`compare`, :func:`run_study` (Monte Carlo), :func:`tune` (CMA-ES),
+  :func:`write_report` (one self-contained HTML page of any result directory, ``anic report``)
 - blocks to build on: :class:`Controller`, :class:`Observer` (with :class:`ControlInputs`,
   :class:`ObserverInputs`, :class:`Estimate`), :class:`Environment`; :func:`pytree` / :func:`static`
   (the frozen-dataclass decorator their parameters need)
@@ -48,6 +49,7 @@ from .errors import StudyDirError as StudyDirError
 from .metrics import METRICS as METRICS
 from .metrics import compute as compute_metrics
 from .realtime import RealtimeController as RealtimeController
+from .report import write_report as write_report
 from .results.rundir import RunResult as RunResult
 from .results.rundir import read as read_run
 from .results.rundir import write as write_run
@@ -120,5 +122,6 @@ __all__ = [
     "to_toml",
     "tune",
     "with_robot",
+    "write_report",
     "write_run",
 ]

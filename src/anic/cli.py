@@ -8,7 +8,10 @@
                     [--devices D] [--scheduler ADDRESS] [--set KEY=VALUE]... [--no-figures]
     anic tune PRESET|FILE.toml [--minutes M | --generations G] [--population P] [--draws K] [--heldout M]
               [--controller NAME] [--seed S] [--out DIR] [--devices D] [--set KEY=VALUE]... [--no-figures]
+    anic report DIR [--out FILE.html]
     anic presets
+
+``--report`` on run, compare, montecarlo and tune also writes DIR/report.html (:func:`anic.write_report`).
 
 Exit status: 0 success, 2 bad input (one line naming the key or the flag), 3 the run diverged (``run``),
 4 the run did not regulate (``run``: a force error above the desired force, or an implausible voltage;
@@ -32,6 +35,7 @@ import jax
 from ._setup import configure
 from ._version import __version__
 from .errors import AnicError, ArgumentError
+from .report import write_report
 from .results.montecarlo_report import summary_markdown
 from .results.rundir import write
 from .scenario.registry import CONTROLLERS
@@ -76,6 +80,12 @@ def enable_compilation_cache() -> None:
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
 
 
+def _report(a, out: Path) -> None:
+    """``--report``: the directory's HTML page (anic report)."""
+    if getattr(a, "report", False):
+        _log(f"wrote {write_report(out)} (open it in a browser; self-contained)")
+
+
 def _overrides(items: list[str]) -> dict:
     return dict(parse_override(s) for s in items)
 
@@ -101,6 +111,7 @@ def cmd_run(a) -> int:
             raise ArgumentError("--animate", str(e)) from None
     res = run(config=cfg, log=_log)
     write(res, out, figures=not a.no_figures, case=_case_of(a.scenario), log=_log, animation=animation)
+    _report(a, out)
     m = res.metrics
     keys = [
         "rms_pos_err_free_m",
@@ -137,6 +148,7 @@ def cmd_compare(a) -> int:
         raise ArgumentError("--out", f"{str(out)!r} exists and is not a directory")
     results = compare(a.scenario, overrides, only=a.only, out=out, figures=not a.no_figures, case=_case_of(a.scenario), log=_log)
     print((out / "comparison.md").read_text())
+    _report(a, out)
     _log(f"wrote {out}/ (comparison.md, comparison.csv, figures/, one run directory per entry)")
     n_div = sum(r.metrics["diverged"] for r in results.values())
     if n_div:
@@ -172,6 +184,7 @@ def cmd_montecarlo(a) -> int:
         log=_log,
     )
     sys.stdout.write(summary_markdown(summary))
+    _report(a, out)
     _log(f"wrote {out}/ (runs.parquet, runs.csv, summary.json, summary.md, config.toml{', figures/' if not a.no_figures else ''}, chunks/)")
     return 0
 
@@ -208,6 +221,7 @@ def cmd_tune(a) -> int:
         log=_log,
     )
     sys.stdout.write((out / "report.md").read_text())
+    _report(a, out)
     _log(
         f"wrote {out}/ (tuned.toml, report.md, history.parquet, tune.json{', convergence.png' if not a.no_figures else ''}); "
         f"run the result with: anic run {out / 'tuned.toml'}"
@@ -219,6 +233,21 @@ def cmd_config(a) -> int:
     cfg = resolve(a.scenario, _overrides(a.set), a.variant)
     sys.stdout.write(to_toml(cfg, version=__version__))
     return 0
+
+
+def cmd_report(a) -> int:
+    path = write_report(a.dir, a.out)
+    _log(f"wrote {path} (open it in a browser; self-contained)")
+    return 0
+
+
+def _args_report(rp: argparse.ArgumentParser) -> None:
+    rp.add_argument("dir", metavar="DIR", help="a directory written by anic run, compare, montecarlo or tune")
+    rp.add_argument("--out", metavar="FILE.html", help="where to write the page (default DIR/report.html)")
+
+
+def _report_flag(sp: argparse.ArgumentParser) -> None:
+    sp.add_argument("--report", action="store_true", help="also write OUT/report.html, one self-contained page of the result")
 
 
 def cmd_presets(a) -> int:
@@ -248,6 +277,7 @@ def scenario_args(sp: argparse.ArgumentParser, *, variant: bool = True) -> None:
 
 def _args_run(r: argparse.ArgumentParser) -> None:
     scenario_args(r)
+    _report_flag(r)
     r.add_argument("--out", help="output directory (default: out/<scenario>)")
     r.add_argument("--no-figures", action="store_true", help="skip the figures")
     r.add_argument(
@@ -264,6 +294,7 @@ def _args_run(r: argparse.ArgumentParser) -> None:
 
 def _args_compare(cp: argparse.ArgumentParser) -> None:
     scenario_args(cp, variant=False)
+    _report_flag(cp)
     cp.add_argument("--only", metavar="NAME,...", help="comma-separated entries (default: all; see docs/results.md)")
     cp.add_argument("--out", help="output directory (default: out/compare_<scenario>)")
     cp.add_argument("--no-figures", action="store_true", help="skip the per-entry figure sets (overlays are still drawn)")
@@ -271,6 +302,7 @@ def _args_compare(cp: argparse.ArgumentParser) -> None:
 
 def _args_montecarlo(mc: argparse.ArgumentParser) -> None:
     scenario_args(mc)
+    _report_flag(mc)
     mc.add_argument("--runs", type=int, required=True, metavar="N", help="number of runs")
     mc.add_argument("--seed", type=int, default=None, metavar="S", help="seed of the study (default: montecarlo.seed, 0)")
     mc.add_argument("--out", help="study directory (default: out/montecarlo_<scenario>); rerun with the same one to resume")
@@ -305,6 +337,7 @@ def _args_montecarlo(mc: argparse.ArgumentParser) -> None:
 
 def _args_tune(tu: argparse.ArgumentParser) -> None:
     tu.add_argument("scenario", help="preset name or path to a scenario .toml (its [tune] table and montecarlo.perturb are used)")
+    _report_flag(tu)
     tu.add_argument(
         "--set", action="append", default=[], metavar="KEY=VALUE", help="override a scenario key, e.g. --set tune.quantile=0.5 (repeatable)"
     )
@@ -355,6 +388,7 @@ COMMANDS: dict[str, Command] = {
         "CMA-ES search of a controller's gains over Monte Carlo draws; writes tuned.toml (docs/tuning.md)", _args_tune, cmd_tune
     ),
     "config": Command("print the fully resolved scenario as TOML (every key, units in comments)", scenario_args, cmd_config),
+    "report": Command("write one self-contained HTML page of a run, comparison, study or tuning directory", _args_report, cmd_report),
     "presets": Command("list the presets", lambda sp: None, cmd_presets),
 }
 

@@ -129,4 +129,3 @@ class ContactVectorEnv(VectorEnv):
         self._state, obs, r, term, trunc, u = self._step_fn(self.models, self.task, self._state, a)
         u = np.asarray(u)
         return _numpy(obs), np.asarray(r), np.asarray(term), np.asarray(trunc), {"u": u, "_u": np.ones(self.num_envs, bool)}
-
