@@ -15,8 +15,8 @@ docs/gym.md). The result and the ANIC (theta = 0) are then run on M held-out pla
     python examples/residual_cmaes.py                       # ~3 min on 2 cores
     python examples/residual_cmaes.py --generations 2 --duration 5 --out out/residual   # a smoke run
 
-It prints the training and held-out returns and writes DIR/result.json. Whatever it finds is reported
-as measured: on Case 1 the ANIC leaves little for a linear force-error residual to take.
+It prints the training and held-out returns, the held-out return's parts (position, orientation, force,
+voltage excess, chatter) and theta, and writes DIR/result.json; docs/gym.md reports a run.
 """
 
 from __future__ import annotations
@@ -31,26 +31,30 @@ from cmaes import CMA
 
 import anic
 from anic.envs import ContactVectorEnv
+from anic.envs.core import REWARD_TERMS
 
 HELDOUT_OFFSET = 10**6  # held-out plants are Monte Carlo runs 10^6 + j, as anic tune's
 
 
-def returns(envs: ContactVectorEnv, thetas: np.ndarray, draws: list[int], bound: float) -> np.ndarray:
-    """The episode return of each (candidate, plant) pair: lane c K + i runs candidate c on plant i."""
+def returns(envs: ContactVectorEnv, thetas: np.ndarray, draws: list[int], bound: float, parts: bool = False):
+    """The episode return of each (candidate, plant) pair: lane c K + i runs candidate c on plant i
+    (``parts``: also the return's parts, shape (P, K, 5), in the order of anic.envs.core.REWARD_TERMS)."""
     P, K = len(thetas), len(draws)
     obs, _ = envs.reset(options={"draws": draws * P})
     n = envs.n
     gain = np.repeat(thetas[:, :n], K, axis=0)
     offset = np.repeat(thetas[:, n:], K, axis=0)
     total = np.zeros(P * K)
+    terms = np.zeros((P * K, len(REWARD_TERMS)))
     alive = np.ones(P * K, bool)
     for _ in range(envs.single.n_steps):
         e = obs["F_d"][:, 0] - obs["F_e"][:, 0]
         u = np.clip(gain * e[:, None] + offset, -bound, bound)
-        obs, r, term, trunc, _ = envs.step(u)
+        obs, r, term, trunc, info = envs.step(u)
         total += np.where(alive, r, 0.0)
+        terms += np.where(alive[:, None], info["reward_terms"], 0.0)
         alive &= ~(term | trunc)
-    return total.reshape(P, K)
+    return (total.reshape(P, K), terms.reshape(P, K, -1)) if parts else total.reshape(P, K)
 
 
 def main(argv=None) -> dict:
@@ -85,7 +89,8 @@ def main(argv=None) -> dict:
 
     held = [HELDOUT_OFFSET + j for j in range(a.heldout)]
     envs_h = ContactVectorEnv(2 * a.heldout, a.scenario, keys, randomize=True, residual=True)
-    Rh = returns(envs_h, np.stack([np.zeros(2 * n), best]), held, a.bound)
+    Rh, Th = returns(envs_h, np.stack([np.zeros(2 * n), best]), held, a.bound, parts=True)
+    parts = {who: dict(zip(REWARD_TERMS, Th[c].mean(axis=0).tolist())) for c, who in enumerate(("anic", "anic+residual"))}
     out = {
         "anic_version": anic.__version__,
         "scenario": a.scenario,
@@ -94,12 +99,16 @@ def main(argv=None) -> dict:
         "train_return": {"anic": anic_train, "anic+residual": best_ret},
         "heldout_return": {"anic": Rh[0].tolist(), "anic+residual": Rh[1].tolist()},
         "heldout_better_share": float(np.mean(Rh[1] > Rh[0])),
+        "heldout_return_parts": parts,
         "wall_s": time.perf_counter() - t0,
     }
     print(
         f"held-out plants ({a.heldout}): mean return ANIC {Rh[0].mean():.5f}, ANIC + residual {Rh[1].mean():.5f}; "
         f"the residual is better on {100 * out['heldout_better_share']:.0f} % of them"
     )
+    for who, p in parts.items():
+        print(f"  {who}: " + ", ".join(f"{k} {v:.5f}" for k, v in p.items()))
+    print(f"theta (gain [V/N] per joint, then offset [V] per joint): {np.round(best, 4).tolist()}")
     a.out.mkdir(parents=True, exist_ok=True)
     (a.out / "result.json").write_text(json.dumps(out, indent=2))
     return out

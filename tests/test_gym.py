@@ -81,15 +81,16 @@ def test_driving_it_with_the_realtime_controller_reproduces_anic_run(short_env):
 
 
 def test_the_return_is_the_per_sample_form_of_the_tuners_objective(short_env):
-    """The episode's return, recomputed with numpy from ``anic run``'s signals by the documented formula."""
+    """The episode's return, recomputed with numpy from ``anic run``'s signals by the documented formula,
+    with the windows of the run's own metrics (the ANIC's recorded contact mode: the reward's rule is its D29 rule)."""
     cfg = anic.resolve("case1", SHORT)
     sig = _signals(cfg)
     env = ResidualANIC(ContactEnv("case1", **SHORT))
     rec = _episode(env, lambda o: np.zeros(2))
     t, N = sig["t"], len(sig["t"])
-    inside = sig["X_r"][:, 0] >= cfg["controller.x_e_nominal"]
+    inside = sig["contact"][:, 0] > 0.5
     entry = np.maximum.accumulate(np.where(inside & ~np.r_[False, inside[:-1]], t, -np.inf))
-    free = ~inside & (t >= FREE_AFTER_S)
+    free = (sig["contact"] < 0.5).all(axis=1) & (t >= FREE_AFTER_S)
     settled = inside & (t - entry >= CONTACT_SETTLE_S)
     late = t >= OBSERVER_AFTER_S
     du2 = np.r_[0.0, np.sum(np.diff(sig["u"], axis=0) ** 2, axis=1)]
@@ -98,6 +99,11 @@ def test_the_return_is_the_per_sample_form_of_the_tuners_objective(short_env):
     cost = free * e2 / cfg["montecarlo.success_pos_m"] ** 2 + settled * f2 / cfg["montecarlo.success_force_N"] ** 2 + 0.1 * late * du2
     assert settled.sum() > 500 and free.sum() > 1000
     np.testing.assert_allclose(np.array(rec["r"]), -cost / N, rtol=1e-7, atol=1e-15)
+    terms = {k: np.array([i["reward_terms"][k] for i in rec["info"]]) for k in anic.envs.core.REWARD_TERMS}
+    np.testing.assert_allclose(terms["force"], -1.0 * settled * f2 / cfg["montecarlo.success_force_N"] ** 2 / N, rtol=1e-7, atol=1e-15)
+    np.testing.assert_allclose(terms["chatter"], -0.1 * late * du2 / N, rtol=1e-7, atol=1e-15)
+    assert np.all(terms["orientation"] == 0) and np.all(terms["voltage_excess"] == 0)  # a 2-D task; no voltage limit
+    np.testing.assert_allclose(sum(terms.values()), rec["r"], rtol=1e-12, atol=1e-18)
     # the ANIC does far better than holding the motors at 0 V
     zero = _episode(short_env, lambda o: np.zeros(2))
     assert sum(zero["r"]) < 100 * sum(rec["r"]) < 0
@@ -232,6 +238,13 @@ def test_the_vector_env_steps_lanes_as_single_environments_and_autoresets():
     o, r, term, trunc, _ = envs.step(np.zeros((3, 2)))  # the step after the end: reset observation, reward 0
     np.testing.assert_array_equal(o["q"], lane_obs[0]["q"])
     assert r.tolist() == [0.0] * 3 and not (term | trunc).any()
+    # without draws every lane runs the scenario's own plant
+    plain = ContactVectorEnv(2, "case1", keys)
+    o2, _ = plain.reset(seed=0)
+    o1, _ = ContactEnv("case1", **keys).reset(seed=0)
+    assert all(np.array_equal(o2[k][j], o1[k]) for k in o1 for j in range(2))
+    with pytest.raises(anic.ArgumentError, match="randomize=True"):
+        plain.reset(options={"draws": [1, 2]})
     with pytest.raises(anic.ArgumentError, match="expected shape \\(3, 2\\)"):
         envs.step(np.zeros(2))
     with pytest.raises(anic.ArgumentError, match="lanes with NaN"):

@@ -14,11 +14,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import SHORT_DURATION, call_cli
 
 import anic
 from anic.report import kind_of, rerun_overrides
 from anic.studies.montecarlo import read_rows
+from conftest import SHORT_DURATION, call_cli
+
+pytestmark = pytest.mark.slow  # a run, a comparison, a study and a tuning are written first (~40 s)
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 KEYS = {"simulation.duration": SHORT_DURATION}
@@ -52,14 +54,16 @@ def test_pages_load_nothing_from_outside(dirs):
     """No external script, style, image or link: figures are data URIs, Plotly is inlined."""
     for k in ("run", "compare", "study", "tuning"):
         page = (dirs / k / "report.html").read_text()
-        assert page.count("<script") == page.count("<script type=\"text/javascript\">") + page.count("<script>")  # no src=
+        assert page.count("<script") == page.count('<script type="text/javascript">') + page.count("<script>")  # no src=
         page = re.sub(r"<script\b[^>]*>.*?</script>", "", page, flags=re.S)  # the inlined library's own strings
         tags = re.findall(r"<(?:script|link|img|iframe)\b[^>]*>", page)
         assert not [t for t in tags if re.search(r"\b(?:src|href)\s*=\s*['\"]?(?:https?:)?//", t)], k
         assert [h for h in re.findall(r"<a [^>]*href='([^']+)'", page) if "//" in h] == []
         assert f"anic {anic.__version__}" in page
     # a comparison's entries have their own pages, linked from it
-    assert (dirs / "compare" / "anic" / "report.html").is_file() and "href='anic/report.html'" in (dirs / "compare" / "report.html").read_text()
+    assert (dirs / "compare" / "anic" / "report.html").is_file() and "href='anic/report.html'" in (
+        dirs / "compare" / "report.html"
+    ).read_text()
 
 
 def test_a_studys_rerun_command_reproduces_its_worst_run(dirs):
@@ -84,7 +88,14 @@ def browser():
     with sync.sync_playwright() as p:
         b = p.chromium.launch(
             executable_path=CHROMIUM,
-            args=["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update", "--disable-sync", "--no-first-run"],
+            args=[
+                "--no-sandbox",
+                "--disable-gpu",
+                "--disable-background-networking",
+                "--disable-component-update",
+                "--disable-sync",
+                "--no-first-run",
+            ],
         )
         yield b
         b.close()

@@ -29,7 +29,7 @@ from ._version import __version__
 from .errors import ArgumentError
 from .metrics import METRICS
 from .results.tables import fmt
-from .scenario.resolve import resolve
+from .scenario.resolve import _flatten, resolve
 from .scenario.specs import parse_spec, sample_run
 from .studies.montecarlo import read_rows
 from .studies.tune import read_history
@@ -163,15 +163,9 @@ def _config(path: Path) -> dict:
     return tomllib.loads(path.read_text()) if path.is_file() else {}
 
 
-def _flat(d: dict, prefix: str = "") -> dict:
-    out: dict[str, Any] = {}
-    for k, v in d.items():
-        key = f"{prefix}{k}"
-        if isinstance(v, dict):
-            out.update(_flat(v, key + "."))
-        else:
-            out[key] = v
-    return out
+def _flat(d: dict) -> dict:
+    """A TOML table as dotted keys (the scenario's own flattening)."""
+    return _flatten(d)
 
 
 # --------------------------------------------------------------------------- a run

@@ -86,7 +86,9 @@ def task_of(cfg: dict) -> core.Task:
         )
     f = lambda x: jnp.asarray(float(x), jnp.float64)
     return core.Task(
-        x_e=f(cfg["controller.x_e_nominal"]),
+        F_on=f(cfg["controller.contact_force_on"]),
+        F_off=f(cfg["controller.contact_force_off"]),
+        t_lost=f(cfg["controller.contact_lost_time"]),
         s_pos=f(cfg["montecarlo.success_pos_m"]),
         s_force=f(cfg["montecarlo.success_force_N"]),
         s_orient=f(0.01),
@@ -130,8 +132,8 @@ class _Compiled:
 
         def _step(p, x, a):
             m_, task_ = unravel_p(p)
-            s2, r, term, trunc, u, u_model = core.step(m_, task_, unravel_s(x), a, residual)
-            return ravel_pytree(s2)[0], core.observe(m_, s2, estimates), r, term, trunc, u, u_model
+            s2, r, term, trunc, u, u_model, terms = core.step(m_, task_, unravel_s(x), a, residual)
+            return ravel_pytree(s2)[0], core.observe(m_, s2, estimates), r, term, trunc, u, u_model, terms
 
         self.reset = jax.jit(_reset)
         self.step = jax.jit(_step)
@@ -250,13 +252,13 @@ class ContactEnv(gymnasium.Env):
             raise ArgumentError("action", f"expected {self.n} armature voltages [V] (one per joint), got shape {a.shape}")
         if not np.isfinite(a).all():
             raise ArgumentError("action", f"must be finite, got {a.tolist()}")
-        s, obs, r, term, trunc, u, u_model = self._fns.step(self._p, self._state, a)
+        s, obs, r, term, trunc, u, u_model, terms = self._fns.step(self._p, self._state, a)
         self._state = s
         t = self._k * self.dt
         self._k += 1
         term, trunc = bool(term), bool(trunc)
         self._done = term or trunc
-        info = {"t": t, "u": np.asarray(u), "draw": self.draw}
+        info = {"t": t, "u": np.asarray(u), "draw": self.draw, "reward_terms": dict(zip(core.REWARD_TERMS, np.asarray(terms).tolist()))}
         if self._residual:
             info["u_model"] = np.asarray(u_model)
         if term:

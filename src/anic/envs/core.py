@@ -24,10 +24,11 @@ the tuner scores a run by sum_k w_k RMS_k / s_k, sample k is rewarded
 
 with N the episode's samples, E = X_r - X (actual position, in the told wall's frame), F_e the actual
 force, so that the return of a whole episode is minus the weighted mean squares of the tuner's terms.
-The windows follow the *task*, not a controller's mode (an agent has none): ``free_k`` while the
-reference is outside the told wall (x_r,n < ``controller.x_e_nominal``) and t >= 2 s, ``settled_k``
-from 0.5 s after the reference crossed into it, ``late_k`` from t = 1 s (as the metrics,
-docs/metrics.md). A divergence (a non-finite state, or a state or u beyond ``simulation.max_state``)
+The windows are the metrics' (docs/metrics.md) with the contact mode of D29's rule
+(:func:`anic.control.contact_mode.update_mode_measured`, the ANIC's, with ``controller.contact_force_on``,
+``_off``, ``contact_lost_time``) applied to the measurements and the reference, whatever drives the arm:
+``free_k`` outside contact from t = 2 s, ``settled_k`` from 0.5 s after contact was entered, ``late_k``
+from t = 1 s. A divergence (a non-finite state, or a state or u beyond ``simulation.max_state``)
 ends the episode (``terminated``) with the tuner's penalty -P (2 - t/T), P = ``tune.divergence_penalty``;
 the states are then held.
 """
@@ -41,19 +42,25 @@ from jax.flatten_util import ravel_pytree
 from .._pytree import Pytree, pytree, static
 from .._types import Scalar, Vec
 from ..control.blocks import ObserverInputs
+from ..control.contact_mode import update_mode_measured
 from ..engine import Model, _healthy, init_state, references, update
 from ..metrics import CONTACT_SETTLE_S, FREE_AFTER_S, OBSERVER_AFTER_S
 from ..world import plant as plant_mod
 from ..world import sensors as sens
 
-__all__ = ["EnvState", "Task", "observe", "reset", "step"]
+__all__ = ["REWARD_TERMS", "EnvState", "Task", "observe", "reset", "step"]
+
+#: the parts of the reward, in the order :func:`step` returns them (``info["reward_terms"]``)
+REWARD_TERMS = ("position", "orientation", "force", "voltage_excess", "chatter")
 
 
 @pytree
 class Task(Pytree):
     """The reward's constants and the action bound (module docstring); a leaf per number."""
 
-    x_e: Scalar  # the told wall's position along its normal [m] (controller.x_e_nominal)
+    F_on: Scalar  # [N] contact is entered at this measured normal force (controller.contact_force_on)
+    F_off: Scalar  # [N] ... and lost below this (controller.contact_force_off)
+    t_lost: Scalar  # [s] ... for this long (controller.contact_lost_time)
     s_pos: Scalar  # [m] montecarlo.success_pos_m
     s_force: Scalar  # [N] montecarlo.success_force_N
     s_orient: Scalar  # [rad]
@@ -80,10 +87,19 @@ class EnvState(Pytree):
     aux: dict  # the force filter's state and the drive's delay queue (engine.init_state)
     q_m: Vec  # measured joint positions of sample k [rad]
     F_m: Vec  # measured force of sample k, told wall's frame [N]
-    inside: Scalar  # 1 while the reference is beyond the told wall
-    t_entry: Scalar  # [s] when the reference last crossed into it
+    contact: Vec  # the reward's contact mode per task axis (D29's rule on the measurements; 1 = contact)
+    low_time: Scalar  # [s] how long the measured normal force has been below F_off
+    t_entry: Scalar  # [s] when contact was last entered
     u_prev: Vec  # [V] the previous applied voltage (chatter term)
     done: jax.Array  # bool: the episode has ended (terminated or truncated)
+
+
+def _nominal_robot(m: Model):
+    """The arm model the controllers know (the task's frame), for the reward's contact mode."""
+    for block in (m.controller, m.observer):
+        if hasattr(block, "robot"):
+            return block.robot
+    return m.plant.robot
 
 
 def _contact_force(m: Model, ps):
@@ -103,7 +119,8 @@ def reset(m: Model) -> EnvState:
         aux=dict(aux, F_filt=F_filt),
         q_m=q_m,
         F_m=F_m,
-        inside=jnp.zeros(()),
+        contact=jnp.zeros_like(F_m),
+        low_time=jnp.zeros(()),
         t_entry=jnp.asarray(jnp.inf),
         u_prev=jnp.zeros(n),
         done=jnp.array(False),
@@ -124,12 +141,14 @@ def observe(m: Model, s: EnvState, estimates: bool) -> dict:
 
 
 def step(m: Model, task: Task, s: EnvState, action, residual: bool = False):
-    """One control period (module docstring). Returns ``(state, reward, terminated, truncated, u, u_model)``:
-    ``u`` [V] the voltage applied at sample k, ``u_model`` [V] the controller block's (zero unless ``residual``)."""
+    """One control period (module docstring). Returns ``(state, reward, terminated, truncated, u, u_model, terms)``:
+    ``u`` [V] the voltage applied at sample k, ``u_model`` [V] the controller block's (zero unless ``residual``),
+    ``terms`` the reward's parts in the order of :data:`REWARD_TERMS` (their sum is the reward, before a
+    divergence's penalty)."""
     k, t = s.k, s.k * m.dt
     ps, os_, cs, aux = s.plant, s.observer, s.controller, s.aux
     refs = references(m, t)
-    X_r, _, F_d = refs
+    X_r, dX_r, F_d = refs
     if residual:
         x2 = ps.dq if m.true_states else None
         x3 = ps.i if (m.true_states or m.measured_current) else None
@@ -151,23 +170,33 @@ def step(m: Model, task: Task, s: EnvState, action, residual: bool = False):
     F_e = _contact_force(m, ps)
     E = X_r - X
     P = task.n_pos
-    inside = X_r[0] >= task.x_e
-    t_entry = jnp.where(inside & (s.inside < 0.5), t, s.t_entry)
-    free = (~inside) & (t >= FREE_AFTER_S)
-    settled = inside & (t - t_entry >= CONTACT_SETTLE_S)
+    X_m = _nominal_robot(m).fk(s.q_m)
+    contact, entered, _, low_time = update_mode_measured(
+        s.contact, s.F_m, X_r, X_m, dX_r, s.low_time, task.F_on, task.F_off, task.t_lost, m.dt
+    )
+    c = contact[0] > 0.5
+    t_entry = jnp.where(entered[0] > 0.5, t, s.t_entry)
+    free = jnp.all(contact < 0.5) & (t >= FREE_AFTER_S)
+    settled = c & (t - t_entry >= CONTACT_SETTLE_S)
     late = t >= OBSERVER_AFTER_S
     v_lim = jnp.maximum(task.v_lim, 1e-300)
     excess = jnp.maximum(0.0, jnp.max(jnp.abs(u)) / v_lim - 1.0) + jnp.any(jnp.abs(u) >= v_lim * (1 - 1e-9))
     excess = jnp.where(task.v_lim > 0, excess, 0.0)
     chatter = jnp.where(k > 0, jnp.sum((u - s.u_prev) ** 2), 0.0)
-    cost = (
-        task.w_pos * free * jnp.sum(E[:P] ** 2) / task.s_pos**2
-        + task.w_orient * free * jnp.sum(E[P:] ** 2) / task.s_orient**2
-        + task.w_force * settled * (F_d[0] - F_e[0]) ** 2 / task.s_force**2
-        + late * (task.w_volt * excess + task.w_chatter * chatter)
-    )
     n_steps = m.n_steps
-    reward = -cost / n_steps
+    terms = (
+        -jnp.stack(
+            [
+                task.w_pos * free * jnp.sum(E[:P] ** 2) / task.s_pos**2,
+                task.w_orient * free * jnp.sum(E[P:] ** 2) / task.s_orient**2,
+                task.w_force * settled * (F_d[0] - F_e[0]) ** 2 / task.s_force**2,
+                late * task.w_volt * excess,
+                late * task.w_chatter * chatter,
+            ]
+        )
+        / n_steps
+    )
+    reward = jnp.sum(terms)
 
     new = EnvState(
         k=k + 1,
@@ -177,7 +206,8 @@ def step(m: Model, task: Task, s: EnvState, action, residual: bool = False):
         aux=dict(F_filt=F_filt2, u_queue=queue),
         q_m=q_m2,
         F_m=F_m2,
-        inside=inside.astype(jnp.float64),
+        contact=contact,
+        low_time=low_time,
         t_entry=t_entry,
         u_prev=u,
         done=jnp.array(False),
@@ -188,4 +218,4 @@ def step(m: Model, task: Task, s: EnvState, action, residual: bool = False):
     new = jax.tree_util.tree_map(lambda old, x: jnp.where(terminated, old, x), s, new)  # a divergence holds the states
     truncated = (~terminated) & (k + 1 >= n_steps)
     new = new.replace(done=terminated | truncated)
-    return new, reward, terminated, truncated, u, u_model
+    return new, reward, terminated, truncated, u, u_model, terms
