@@ -1,9 +1,10 @@
 """Regenerate the screenshots of docs/report.md: one page of each kind, opened in headless Chromium.
 
-    python docs/make_report_screens.py          # ~3 min on 2 cores; needs Chromium and playwright
+    python docs/make_report_screens.py          # ~5 min on 2 cores; needs Chromium and playwright
 
 It runs Case 1 (50 s), a comparison of the ANIC with two baselines (50 s), a Monte Carlo study of
-64 runs (50 s each) and a tuning of 2 generations (4 candidates x 2 draws, 4 held-out draws), writes
+64 runs (50 s each) and a tuning of the light arm, whose paper gains diverge (4 generations of 8
+candidates x 4 draws, 8 held-out draws; needs ``anic[urdf]``), writes
 each directory's report.html (into out/report_screens/) and saves the top of each page as
 docs/figures/report_<kind>.png.
 """
@@ -26,7 +27,7 @@ def main() -> None:
     anic.write_run(anic.run("case1"), OUT / "run", case="case1")
     anic.compare("case1", only=["anic", "impedance_ct", "force_pi"], out=OUT / "compare")
     anic.run_study("case1", runs=64, out=OUT / "study", batch=64, chunk=64)
-    anic.tune("case1", out=OUT / "tuning", generations=2, population=4, draws=2, heldout=4)
+    anic.tune("light_arm", out=OUT / "tuning", generations=4, population=8, draws=4, heldout=8)
     from playwright.sync_api import sync_playwright
 
     chromium = shutil.which("chromium") or shutil.which("chromium-browser")

@@ -3,6 +3,9 @@
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+
 import jax
 import numpy as np
 import pytest
@@ -249,3 +252,27 @@ def test_the_vector_env_steps_lanes_as_single_environments_and_autoresets():
         envs.step(np.zeros(2))
     with pytest.raises(anic.ArgumentError, match="lanes with NaN"):
         envs.step(np.array([[0.0, 0.0], [np.nan, 0.0], [0.0, 0.0]]))
+
+
+@pytest.mark.slow
+def test_the_cma_es_residual_example_runs_and_scores_the_anic_as_a_single_environment_does(tmp_path):
+    """examples/residual_cmaes.py with a small budget: its held-out ANIC returns are those of a single
+    ResidualANIC environment on the same Monte Carlo plants, and its result is never worse than the ANIC on
+    the training plants (the search starts from theta = 0 and keeps the best)."""
+    import runpy
+
+    example = runpy.run_path(str(Path(__file__).resolve().parents[1] / "examples" / "residual_cmaes.py"))
+    out = example["main"](
+        ["--duration", "4.5", "--generations", "1", "--population", "2", "--train", "1", "--heldout", "2", "--out", str(tmp_path)]
+    )
+    assert json.loads((tmp_path / "result.json").read_text())["theta"] == out["theta"]
+    assert out["train_return"]["anic+residual"] >= out["train_return"]["anic"]
+    env = ResidualANIC(ContactEnv("case1", randomize=True, **{"simulation.duration": 4.5}))
+    for j, expected in enumerate(out["heldout_return"]["anic"]):
+        env.reset(options={"draw": 10**6 + j})
+        total, done = 0.0, False
+        while not done:
+            _, r, term, trunc, _ = env.step(np.zeros(2))
+            total += r
+            done = term or trunc
+        assert total == pytest.approx(expected, rel=1e-9)

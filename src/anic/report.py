@@ -45,7 +45,7 @@ WORST = 10
 _CSS = """
 body{font-family:system-ui,-apple-system,Segoe UI,Roboto,sans-serif;margin:2rem auto;max-width:72rem;color:#222;padding:0 1rem}
 h1{font-size:1.5rem}h2{font-size:1.2rem;margin-top:2rem;border-bottom:1px solid #ddd}
-table{border-collapse:collapse;margin:.5rem 0}td,th{padding:.25rem .6rem;border-bottom:1px solid #eee;text-align:left}
+table{border-collapse:collapse;margin:.5rem 0;display:block;overflow-x:auto;max-width:100%}th{overflow-wrap:anywhere}td,th{padding:.25rem .6rem;border-bottom:1px solid #eee;text-align:left}
 td.value{text-align:right;white-space:nowrap;font-variant-numeric:tabular-nums}.bad{color:#b00020;font-weight:600}.good{color:#1b5e20}
 figure{margin:1rem 0}figure img{max-width:100%;border:1px solid #eee}figcaption{font-size:.9rem;color:#555}
 pre{background:#f6f6f6;padding:.8rem;overflow:auto;font-size:.8rem}code{background:#f3f3f3;padding:0 .2rem}
@@ -348,7 +348,8 @@ def _study_page(path: Path) -> str:
     )
     st = s["status"]
     head += "<table class='metrics'>" + "".join(f"<tr><th>{_e(k)}</th>{_cell('status.' + k, v)}</tr>" for k, v in st.items())
-    head += "".join(f"<tr><th>{_e(k)}</th>{_cell('failure_reasons.' + k, v)}</tr>" for k, v in s["failure_reasons"].items()) + "</table>"
+    head += "".join(f"<tr><th>{_e(k)}</th>{_cell('failure_reasons.' + k, v)}</tr>" for k, v in s["failure_reasons"].items() if k not in st)
+    head += "</table>"
     mt = "<table class='metrics'><tr><th>metric</th><th>median</th><th>p95</th><th>max</th><th>n</th></tr>"
     for k in ("rms_pos_err_free_m", "rms_force_err_contact_N", "max_abs_force_err_contact_N", "max_abs_voltage_V", "rms_voltage_step_V"):
         d = s["metrics"].get(k)
@@ -435,7 +436,8 @@ def _tuning_page(path: Path) -> str:
     if hist:
         g = [h["generation"] for h in hist]
         y = [h["objective"] for h in hist]
-        run_best = np.minimum.accumulate(np.where(np.isfinite(y), y, np.inf)).tolist()
+        base = s["before"]["train"]["objective"]  # the incumbent starts at the scenario's own gains
+        run_best = np.minimum(np.minimum.accumulate(np.where(np.isfinite(y), y, np.inf)), base).tolist()
         plots.add(
             "Convergence",
             [
