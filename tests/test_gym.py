@@ -276,3 +276,22 @@ def test_the_cma_es_residual_example_runs_and_scores_the_anic_as_a_single_enviro
             total += r
             done = term or trunc
         assert total == pytest.approx(expected, rel=1e-9)
+
+
+@pytest.mark.slow
+def test_an_own_arm_on_a_turned_table_reproduces_anic_run():
+    """puma3 (a URDF arm, 3 joints, a table whose normal is not a task axis): the observations are in the
+    task's coordinates, so RealtimeController takes them as a sensor's, and the loop is ``anic run``'s."""
+    pytest.importorskip("pinocchio")
+    keys = {"simulation.duration": 0.5}
+    cfg = anic.resolve("puma3", keys)
+    sig = _signals(cfg)
+    env = ContactEnv("puma3", **keys)
+    assert env.frame is not None and env.n == 3 and env.d == 3
+    ctrl = anic.RealtimeController(cfg)
+    ctrl.reset()
+    rec = _episode(env, lambda o: ctrl.step(o["q"], o["F_e"]))
+    u = np.array(rec["u"])
+    assert np.max(np.abs(u - sig["u"])) <= 1e-9 * np.max(np.abs(sig["u"]))
+    X_r = np.array([o["X_r"] for o in rec["obs"][:-1]])
+    np.testing.assert_allclose(X_r @ env.frame.T, sig["X_r"], rtol=0, atol=1e-12)  # the task's coordinates turned into the wall's frame

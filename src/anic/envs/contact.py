@@ -44,6 +44,7 @@ from jax.flatten_util import ravel_pytree
 from .._setup import configure
 from ..errors import ArgumentError, ConfigError
 from ..metrics import position_axes
+from ..results.tune_report import SCALES
 from ..scenario.arm import is_pose, task_dim
 from ..scenario.build import build
 from ..scenario.resolve import resolve
@@ -91,7 +92,7 @@ def task_of(cfg: dict) -> core.Task:
         t_lost=f(cfg["controller.contact_lost_time"]),
         s_pos=f(cfg["montecarlo.success_pos_m"]),
         s_force=f(cfg["montecarlo.success_force_N"]),
-        s_orient=f(0.01),
+        s_orient=f(SCALES["rms_orient_err_free_rad"]),
         w_pos=f(w["w_pos"]),
         w_orient=f(w["w_orient"]),
         w_force=f(w["w_force"]),
