@@ -45,7 +45,7 @@ WORST = 10
 _CSS = """
 body{font-family:system-ui,-apple-system,Segoe UI,Roboto,sans-serif;margin:2rem auto;max-width:72rem;color:#222;padding:0 1rem}
 h1{font-size:1.5rem}h2{font-size:1.2rem;margin-top:2rem;border-bottom:1px solid #ddd}
-table{border-collapse:collapse;margin:.5rem 0;display:block;overflow-x:auto;max-width:100%}th{overflow-wrap:anywhere}td,th{padding:.25rem .6rem;border-bottom:1px solid #eee;text-align:left}
+table{border-collapse:collapse;margin:.5rem 0;display:block;overflow-x:auto;max-width:100%}td,th{padding:.25rem .6rem;border-bottom:1px solid #eee;text-align:left}
 td.value{text-align:right;white-space:nowrap;font-variant-numeric:tabular-nums}.bad{color:#b00020;font-weight:600}.good{color:#1b5e20}
 figure{margin:1rem 0}figure img{max-width:100%;border:1px solid #eee}figcaption{font-size:.9rem;color:#555}
 pre{background:#f6f6f6;padding:.8rem;overflow:auto;font-size:.8rem}code{background:#f3f3f3;padding:0 .2rem}
@@ -231,8 +231,11 @@ def _run_traces(path: Path, name: str = "") -> dict[str, list[dict]]:
     """Traces of a run directory's signals (every k-th sample beyond MAX_POINTS): task error, normal force, voltages."""
     with np.load(path / "timeseries.npz") as z:
         t = z["t"]
+        ok = np.flatnonzero(np.isfinite(z["u"]).all(axis=1))
+        end = int(ok[-1]) + 2 if len(ok) else 1  # a diverged run: cut at the divergence (its samples after it are NaN)
+        t = t[:end]
         k = _stride(len(t))
-        sl = slice(None, None, k)
+        sl = slice(0, end, k)
         t = t[sl]
         err = np.linalg.norm(z["X_r"][sl] - z["X"][sl], axis=1)
         F, Fd, u = z["F_e"][sl, 0], z["F_d"][sl, 0], z["u"][sl]

@@ -1,0 +1,32 @@
+"""The report's interactive traces: a diverged run's are cut at the divergence, long ones thinned to a
+stated stride (anic.report; the pages themselves are tested in a browser, tests/test_report.py)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from anic import report
+
+
+def _run_dir(tmp_path, n, diverge_at=None):
+    t = np.arange(n) * 1e-3
+    sig = {k: np.ones((n, 2)) for k in ("X_r", "F_e", "F_d", "u")}
+    sig["X"] = np.zeros((n, 2))
+    if diverge_at is not None:
+        for a in sig.values():
+            a[diverge_at:] = np.nan
+    np.savez(tmp_path / "timeseries.npz", t=t, **sig)
+    return tmp_path
+
+
+def test_a_diverged_runs_traces_end_at_the_divergence(tmp_path):
+    tr = report._run_traces(_run_dir(tmp_path, 1000, diverge_at=67))
+    x = tr["voltage"][0]["x"]
+    assert max(x) <= 0.068 and len(x) <= 68  # not 1 s of NaN after 0.067 s
+    assert all(v is not None for v in tr["voltage"][0]["y"][:67])
+
+
+def test_long_signals_are_thinned_to_the_stated_stride(tmp_path):
+    tr = report._run_traces(_run_dir(tmp_path, 50_000))
+    k = tr["stride"][0]["k"]
+    assert k == 5 and len(tr["force"][0]["x"]) == 10_000 <= report.MAX_POINTS
