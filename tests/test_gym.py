@@ -295,3 +295,29 @@ def test_an_own_arm_on_a_turned_table_reproduces_anic_run():
     assert np.max(np.abs(u - sig["u"])) <= 1e-9 * np.max(np.abs(sig["u"]))
     X_r = np.array([o["X_r"] for o in rec["obs"][:-1]])
     np.testing.assert_allclose(X_r @ env.frame.T, sig["X_r"], rtol=0, atol=1e-12)  # the task's coordinates turned into the wall's frame
+
+
+@pytest.mark.slow
+def test_a_whole_episode_in_one_scan_is_the_environments_and_its_gradient_is_right():
+    """anic.envs.core.rollout: the rewards of ResidualANIC's steps, and jax.grad of the return of a linear
+    force-error residual through the plant, observer and controller equal to central differences."""
+    import jax.numpy as jnp
+
+    from anic.envs import core
+
+    keys = {"simulation.duration": 4.5}  # into contact: every reward term but the orientation's is active
+    env = ResidualANIC(ContactEnv("case1", **keys))
+    m, task = env.unwrapped.model, env.unwrapped.task
+    policy = lambda th, o: th[:2] * (o["F_d"][0] - o["F_e"][0]) + th[2:]
+    ret = jax.jit(lambda th: core.rollout(m, task, policy, th, residual=True)[0].sum())
+    rec = _episode(env, lambda o: np.zeros(2))
+    rewards, ended = core.rollout(m, task, policy, jnp.zeros(4), residual=True)
+    assert not bool(ended)
+    np.testing.assert_allclose(np.asarray(rewards), rec["r"], rtol=1e-7, atol=1e-15)  # two compiled programs, into contact
+    g = np.asarray(jax.grad(ret)(jnp.zeros(4)))
+    assert np.all(np.abs(g) > 0)
+    for i in range(4):
+        e = np.zeros(4)
+        e[i] = 1e-4
+        fd = (float(ret(jnp.asarray(e))) - float(ret(jnp.asarray(-e)))) / 2e-4
+        assert g[i] == pytest.approx(fd, rel=1e-5), i

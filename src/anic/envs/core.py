@@ -48,7 +48,7 @@ from ..metrics import CONTACT_SETTLE_S, FREE_AFTER_S, OBSERVER_AFTER_S
 from ..world import plant as plant_mod
 from ..world import sensors as sens
 
-__all__ = ["REWARD_TERMS", "EnvState", "Task", "observe", "reset", "step"]
+__all__ = ["REWARD_TERMS", "EnvState", "Task", "observe", "reset", "rollout", "step"]
 
 #: the parts of the reward, in the order :func:`step` returns them (``info["reward_terms"]``)
 REWARD_TERMS = ("position", "orientation", "force", "voltage_excess", "chatter")
@@ -219,3 +219,22 @@ def step(m: Model, task: Task, s: EnvState, action, residual: bool = False):
     truncated = (~terminated) & (k + 1 >= n_steps)
     new = new.replace(done=terminated | truncated)
     return new, reward, terminated, truncated, u, u_model, terms
+
+
+def rollout(m: Model, task: Task, policy, params, n_steps: int | None = None, residual: bool = False, estimates: bool = False):
+    """A whole episode in one ``lax.scan``: ``policy(params, obs) -> action`` [V] at every sample (``obs`` as
+    :func:`observe` gives it), from :func:`reset`. Returns ``(rewards, terminated)``: the (n_steps,) rewards,
+    0 after a divergence (whose sample carries the penalty), and whether one happened. Differentiable in
+    ``params`` (``jax.grad`` of ``rewards.sum()``: the gradient through the plant, the observer and the
+    controller; tests/test_gym.py checks it against finite differences) and batchable with ``jax.vmap``;
+    no Python runs per step. ``n_steps`` defaults to the episode (``m.n_steps``)."""
+    n = m.n_steps if n_steps is None else int(n_steps)
+
+    def body(carry, _):
+        s, ended = carry
+        a = policy(params, observe(m, s, estimates))
+        s2, r, term, _, _, _, _ = step(m, task, s, a, residual)
+        return (s2, ended | term), jnp.where(ended, 0.0, r)
+
+    (_, ended), rewards = jax.lax.scan(body, (reset(m), jnp.array(False)), None, length=n)
+    return rewards, ended
