@@ -321,12 +321,16 @@ def _compare_page(path: Path) -> str:
 def rerun_overrides(study_dir: str | Path, run: int) -> dict[str, Any]:
     """The ``--set`` keys that rerun run ``run`` of a study alone on its ``config.toml``: its drawn values
     (the sampler of ``anic montecarlo``, from the study's seed and perturbation set)."""
-    p = Path(study_dir)
+    return _drawn(Path(study_dir), [run])[0]
+
+
+def _drawn(p: Path, runs: list[int]) -> list[dict[str, Any]]:
+    """The drawn keys of each of ``runs`` of the study in ``p`` (its scenario resolved once)."""
     cfg = resolve(p / "config.toml")
     specs = [parse_spec(s) for s in cfg["montecarlo.perturb"]]
     d = json.loads((p / "summary.json").read_text()).get("definition", {})
-    drawn, _ = sample_run(cfg, specs, int(d.get("seed", cfg["montecarlo.seed"])), int(run), bool(d.get("vary_sensor_seed", False)))
-    return drawn
+    seed, vary = int(d.get("seed", cfg["montecarlo.seed"])), bool(d.get("vary_sensor_seed", False))
+    return [sample_run(cfg, specs, seed, int(i), vary)[0] for i in runs]
 
 
 def _set_args(over: dict[str, Any]) -> str:
@@ -378,8 +382,9 @@ def _study_page(path: Path) -> str:
 
     worst = sorted((r for r in rows if r["status"] != "invalid"), key=badness, reverse=True)[:WORST]
     wt = "<table class='metrics' id='worst'><tr><th>run</th><th>status</th><th>position RMS</th><th>force RMS</th><th>rerun it</th></tr>"
-    for r in worst:
-        cmd = f"anic run {path / 'config.toml'} {_set_args(rerun_overrides(path, r['run']))} --out {path / ('run_' + str(r['run']))}"
+    overrides = _drawn(path, [r["run"] for r in worst]) if worst else []
+    for r, over in zip(worst, overrides):
+        cmd = f"anic run {path / 'config.toml'} {_set_args(over)} --out {path / ('run_' + str(r['run']))}"
         i = r["run"]
         wt += (
             f"<tr><th>{i}</th><td>{_e(r['status'])}</td>{_cell(f'run{i}.pos', r['rms_pos_err_free_m'], 'm')}"
