@@ -106,6 +106,17 @@ def _figures(folder: Path, title: str = "Figures") -> str:
     return f"<h2>{_e(title)}</h2>" + "".join(_img(p) for p in pngs)
 
 
+def _animation(path: Path) -> str:
+    """A run's ``animation.gif`` (``anic run --animate``), embedded; an MP4 is linked (it would not fit a page)."""
+    gif, mp4 = path / "animation.gif", path / "animation.mp4"
+    if gif.is_file():
+        data = base64.b64encode(gif.read_bytes()).decode("ascii")
+        return f"<h2>Animation</h2><figure><img alt='animation' src='data:image/gif;base64,{data}'><figcaption>animation.gif</figcaption></figure>"
+    if mp4.is_file():
+        return "<h2>Animation</h2><p><a href='animation.mp4'>animation.mp4</a> (beside this page)</p>"
+    return ""
+
+
 def _pre(title: str, path: Path) -> str:
     if not path.is_file():
         return ""
@@ -262,7 +273,7 @@ def _run_page(path: Path) -> str:
     plots.add("Contact force along the wall's normal", tr["force"], "t (s)", "F (N)", note=note)
     lim = cfg.get("actuator.voltage_limit") or 0
     plots.add("Armature voltages" + (f" (limit ±{lim:g} V)" if lim else ""), tr["voltage"], "t (s)", "u (V)", note=note)
-    body = _status(m) + "<h2>Headline metrics</h2>" + _metrics_table(m, cfg) + plots.html() + _figures(path / "figures")
+    body = _status(m) + "<h2>Headline metrics</h2>" + _metrics_table(m, cfg) + plots.html() + _animation(path) + _figures(path / "figures")
     body += _pre("Resolved scenario", path / "config.toml")
     meta = [
         ("run of", m.get("variant")),

@@ -30,3 +30,17 @@ def test_long_signals_are_thinned_to_the_stated_stride(tmp_path):
     tr = report._run_traces(_run_dir(tmp_path, 50_000))
     k = tr["stride"][0]["k"]
     assert k == 5 and len(tr["force"][0]["x"]) == 10_000 <= report.MAX_POINTS
+
+
+def test_a_runs_animation_is_embedded(tmp_path):
+    """``anic run --animate`` writes animation.gif beside the run: its page carries it as a data URI."""
+    from PIL import Image
+
+    d = _run_dir(tmp_path, 100)
+    (d / "metrics.json").write_text('{"diverged": false, "not_regulating": false}')
+    frames = [Image.new("RGB", (8, 8), c) for c in ("red", "blue")]
+    frames[0].save(d / "animation.gif", save_all=True, append_images=frames[1:])
+    page = report.write_report(d).read_text()
+    assert "data:image/gif;base64," in page and "<h2>Animation</h2>" in page
+    (d / "animation.gif").unlink()
+    assert "<h2>Animation</h2>" not in report.write_report(d).read_text()
