@@ -2,10 +2,9 @@
 arm with a pose task). The paper's derivation (Sec. 2.2, Eqs. 13, 41-71) assumes a square, invertible
 Jacobian; for n > d two things change, the same in the ANIC and in the baselines (docs/paper-deviations.md, D30):
 
-1. **J⁻¹ becomes a damped inverse**: the controllers use the dynamically consistent J̄ (:func:`osc_inverse`);
-   :func:`task_inverse` is its kinematic counterpart (unweighted), with the same damping rule,
+1. **J⁻¹ becomes a damped inverse**: the controllers use the dynamically consistent J̄ (:func:`osc_inverse`),
 
-       J⁺ = Jᵀ (J Jᵀ + λ² I_d)⁻¹,   λ² = λ²_max (1 − w/w₀)² for w < w₀, else 0,
+       J̄ = M₀⁻¹ Jᵀ (J M₀⁻¹ Jᵀ + λ² m̄ I_d)⁻¹,   λ² = λ²_max (1 − w/w₀)² for w < w₀, else 0   (:func:`damping`),
 
    with w = √det(J Jᵀ) the task's manipulability (Yoshikawa 1985) and the damping rule of Nakamura &
    Hanafusa (1986): exact (J J⁺ = I) away from singular poses, damped near them. Both constants come from
@@ -44,7 +43,6 @@ __all__ = [
     "osc_inverse",
     "pinv_constants",
     "posture",
-    "task_inverse",
 ]
 
 #: damping starts where the manipulability falls below this share of its value at q(0) [-]
@@ -61,14 +59,6 @@ def pinv_constants(J0) -> tuple[float, float]:
     return W0_SHARE * w, (LAMBDA_SHARE * rms) ** 2
 
 
-def task_inverse(J, w0, lambda2_max):
-    """J⁻¹ for a square J (the paper's), else the damped pseudo-inverse J⁺ (n, d) of the module docstring."""
-    d, n = J.shape
-    if d == n:
-        return inv(J)
-    return J.T @ inv(J @ J.T + damping(J, w0, lambda2_max) * jnp.eye(d))
-
-
 def damping(J, w0, lambda2_max):
     """λ² of the damping rule (module docstring) at the Jacobian J: 0 while w = √det(J Jᵀ) >= w₀."""
     w = jnp.sqrt(jnp.maximum(jnp.linalg.det(J @ J.T), 0.0))
@@ -78,7 +68,7 @@ def damping(J, w0, lambda2_max):
 def osc_inverse(J, M0, posture: Posture):
     """J̄ = M₀⁻¹ Jᵀ (J M₀⁻¹ Jᵀ + λ² m̄ I_d)⁻¹ (n, d): the dynamically consistent inverse of the operational-space
     form (Khatib 1987) that computed torque uses on a redundant arm, M₀ J̄ = Jᵀ Λ; damped near a singular pose by
-    the rule of :func:`task_inverse` (λ² in J's units, times m̄ = mean(diag M₀⁻¹) for those of J M₀⁻¹ Jᵀ)."""
+    the rule of :func:`damping` (λ² in J's units, times m̄ = mean(diag M₀⁻¹) for those of J M₀⁻¹ Jᵀ)."""
     d = J.shape[0]
     Minv = inv(M0)
     MJt = Minv @ J.T
@@ -106,7 +96,7 @@ NULL_BANDWIDTH = 2.0
 class Posture(Pytree):
     """What a controller of a redundant arm is told besides the task (module docstring): the posture
     q_rest [rad] its null-space term holds, with stiffness K_null [N m/rad] and damping D_null
-    [N m s/rad] per joint, and the damping rule's constants w₀ and λ²_max of :func:`task_inverse`."""
+    [N m s/rad] per joint, and the damping rule's constants w₀ and λ²_max of :func:`damping`."""
 
     q_rest: Vec
     K_null: Vec
