@@ -137,3 +137,19 @@ def test_the_realtime_controller_of_a_redundant_arm_reproduces_the_simulation():
     np.testing.assert_allclose(us, sig["u"], rtol=1e-6, atol=1e-6 * np.abs(sig["u"]).max())
     with pytest.raises(anic.ArgumentError, match=r"F_e.*expected 2 values \(one per task axis\)"):
         ctrl.step(sig["q"][0], np.zeros(3))
+
+
+def test_the_posture_torque_pulls_toward_q_rest_and_damps_self_motion(nom):
+    """The null-space term's signs without a closed loop: displaced along the self-motion (the null space
+    of J at q_rest), the torque does positive work toward q_rest; moving along it, the damping opposes."""
+    r, post = nom.robot, nom.posture
+    q_rest = post.q_rest
+    J, M = r.jacobian(q_rest), r.mass(q_rest)
+    _, _, Vt = np.linalg.svd(np.asarray(J))
+    v = jnp.asarray(Vt[-1])  # the self-motion direction (J v = 0)
+    for s in (0.05, -0.05):
+        q = q_rest + s * v
+        tau = post.torque(r.jacobian(q), r.mass(q), q, jnp.zeros(3))
+        assert float(tau @ (q_rest - q)) > 0.0
+    tau = post.torque(J, M, q_rest, 0.1 * v)
+    assert float(tau @ v) < 0.0
