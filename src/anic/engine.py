@@ -183,6 +183,27 @@ def update(m: Model, k, os_, cs, q_m, F_m, refs=None, x2=None, x3=None):
     return cs2, sens.saturate(m.actuator, u_cmd), dict(out, X_r=X_r, dX_r=dX_r, F_d=F_d)
 
 
+def nominal_robot(m: Model):
+    """The arm model the observer and the controller know (the plant's when the observer holds none)."""
+    return getattr(m.observer, "robot", m.plant.robot)
+
+
+def state_inputs(m: Model, ps):
+    """``(x2, x3)`` for :func:`update`: the true q̇ and I that replace the observer's x̂2, x̂3 in a
+    true-state ablation, the true I for a controller with a current sensor, else None (the estimates)."""
+    x2 = ps.dq if m.true_states else None
+    x3 = ps.i if (m.true_states or m.measured_current) else None
+    return x2, x3
+
+
+def delayed(m: Model, queue, u_cmd):
+    """The drive's delay of ``actuator.delay_samples``: ``(u applied now, the new queue)``."""
+    if not m.actuator.delay_samples:
+        return u_cmd, queue
+    queue = jnp.concatenate([queue, u_cmd[None]])
+    return queue[0], queue[1:]
+
+
 def control_step(m: Model, k, ps, os_, cs, aux, refs=None):
     """One sample of the closed loop (steps 1-5 above). Returns new states, u and the record.
 
@@ -191,14 +212,9 @@ def control_step(m: Model, k, ps, os_, cs, aux, refs=None):
     X = m.plant.robot.fk(ps.q)
     F_e = m.plant.environment.force(X, m.plant.robot.jacobian(ps.q) @ ps.dq)
     q_m, F_m, F_filt = sens.measure(m.sensors, aux["F_filt"], k, ps.q, F_e, m.dt)
-    cs2, u_cmd, out = update(
-        m, k, os_, cs, q_m, F_m, refs, x2=ps.dq if m.true_states else None, x3=ps.i if (m.true_states or m.measured_current) else None
-    )
-    if m.actuator.delay_samples:
-        queue = jnp.concatenate([aux["u_queue"], u_cmd[None]])
-        u, queue = queue[0], queue[1:]
-    else:
-        u, queue = u_cmd, aux["u_queue"]
+    x2, x3 = state_inputs(m, ps)
+    cs2, u_cmd, out = update(m, k, os_, cs, q_m, F_m, refs, x2=x2, x3=x3)
+    u, queue = delayed(m, aux["u_queue"], u_cmd)
     os2, obs_out = m.observer.step(os_, ObserverInputs(q=q_m, u=u, F_e=F_m, dt=m.dt))
     ps2 = plant_mod.rk4_step(m.plant, t, ps, u, m.dt, m.substeps)
     est = m.observer.estimate(os_)
@@ -237,7 +253,7 @@ def derived_signals(m: Model, raw: dict, t):
     """Add the signals computed from recorded ones (X, dX, X_hat, dX_hat, t), vectorised over time;
     returns them in the order of :func:`signal_table`."""
     r_act = m.plant.robot
-    r0 = getattr(m.observer, "robot", r_act)
+    r0 = nominal_robot(m)
     sig = dict(raw)
     sig["t"] = t
     sig["X"] = jax.vmap(r_act.fk)(raw["q"])

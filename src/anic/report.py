@@ -174,11 +174,6 @@ def _config(path: Path) -> dict:
     return tomllib.loads(path.read_text()) if path.is_file() else {}
 
 
-def _flat(d: dict) -> dict:
-    """A TOML table as dotted keys (the scenario's own flattening)."""
-    return _flatten(d)
-
-
 # --------------------------------------------------------------------------- a run
 
 #: the headline metrics of a run page, in this order
@@ -264,7 +259,7 @@ def _run_traces(path: Path, name: str = "") -> dict[str, list[dict]]:
 
 def _run_page(path: Path) -> str:
     m = json.loads((path / "metrics.json").read_text())
-    cfg = _flat(_config(path / "config.toml"))
+    cfg = _flatten(_config(path / "config.toml"))
     tr = _run_traces(path)
     k = tr["stride"][0]["k"]
     note = f"every {k}th sample of timeseries.npz" if k > 1 else "every sample of timeseries.npz"
@@ -292,7 +287,7 @@ COMPARE_KEYS = ("rms_pos_err_free_m", "rms_force_err_contact_N", "max_abs_force_
 def _compare_page(path: Path) -> str:
     res = json.loads((path / "comparison.json").read_text())
     names = list(res)
-    cfg = _flat(_config(path / names[0] / "config.toml")) if names and (path / names[0] / "config.toml").is_file() else {}
+    cfg = _flatten(_config(path / names[0] / "config.toml")) if names and (path / names[0] / "config.toml").is_file() else {}
     head = "".join(f"<th>{_e(k)} ({_e(METRICS.get(k, ('',))[0])})</th>" for k in COMPARE_KEYS)
     rows = []
     for n in names:

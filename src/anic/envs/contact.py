@@ -117,27 +117,29 @@ def scenario_of(scenario: str | Path | dict, overrides: dict | None, keys: dict,
 class _Compiled:
     """The core's functions compiled once per (model structure, flags). The model, the task and the
     state travel as one flat vector each (``ravel_pytree``): a call passes three arrays, not hundreds
-    of leaves, and a drawn plant of the same structure reuses the compiled code."""
+    of leaves, and a drawn plant of the same structure reuses the compiled code. ``reset_flat`` and
+    ``step_flat`` are the pure functions (the vectorised environment maps them over lanes), ``reset``
+    and ``step`` their compiled forms."""
 
     def __init__(self, m, task: core.Task, residual: bool, estimates: bool):
-        p, unravel_p = ravel_pytree((m, task))
+        _, unravel_p = ravel_pytree((m, task))
+        _, unravel_s = ravel_pytree(core.reset(m))
         self.pack = lambda m_, task_: ravel_pytree((m_, task_))[0]
-        s0 = core.reset(m)
-        _, unravel_s = ravel_pytree(s0)
         self.unravel_state = unravel_s
 
-        def _reset(p):
+        def reset_flat(p):
             m_, _ = unravel_p(p)
             s = core.reset(m_)
             return ravel_pytree(s)[0], core.observe(m_, s, estimates)
 
-        def _step(p, x, a):
+        def step_flat(p, x, a):
             m_, task_ = unravel_p(p)
             s2, r, term, trunc, u, u_model, terms = core.step(m_, task_, unravel_s(x), a, residual)
             return ravel_pytree(s2)[0], core.observe(m_, s2, estimates), r, term, trunc, u, u_model, terms
 
-        self.reset = jax.jit(_reset)
-        self.step = jax.jit(_step)
+        self.reset_flat, self.step_flat = reset_flat, step_flat
+        self.reset = jax.jit(reset_flat)
+        self.step = jax.jit(step_flat)
 
 
 def observation_space(n: int, d: int, estimates: bool) -> spaces.Dict:
@@ -179,8 +181,7 @@ class ContactEnv(gymnasium.Env):
             raise ArgumentError(
                 "randomize", "the scenario has no montecarlo.perturb set to draw plants from; add one or pass randomize=False"
             )
-        self.base_model = self._draw(0)[1] if randomize else build(self.cfg)
-        self.model = self.base_model
+        self.model = self._draw(0)[1] if randomize else build(self.cfg)  # a draw's structure: every draw shares it
         self.task = task_of(self.cfg)
         m = self.model
         self.n = int(np.shape(m.q0)[0])
@@ -238,10 +239,7 @@ class ContactEnv(gymnasium.Env):
             self._p = self._fns.pack(self.model, self.task)
         self._state, obs = self._fns.reset(self._p)
         self._k, self._done = 0, False
-        return _numpy(obs), self._info_reset()
-
-    def _info_reset(self) -> dict:
-        return {"t": 0.0, "draw": self.draw}
+        return _numpy(obs), {"t": 0.0, "draw": self.draw}
 
     def step(self, action):
         if self._state is None:

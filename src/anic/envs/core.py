@@ -43,7 +43,7 @@ from .._pytree import Pytree, pytree, static
 from .._types import Scalar, Vec
 from ..control.blocks import ObserverInputs
 from ..control.contact_mode import update_mode_measured
-from ..engine import Model, _healthy, init_state, references, update
+from ..engine import Model, _healthy, delayed, init_state, nominal_robot, references, state_inputs, update
 from ..metrics import CONTACT_SETTLE_S, FREE_AFTER_S, OBSERVER_AFTER_S
 from ..world import plant as plant_mod
 from ..world import sensors as sens
@@ -87,6 +87,9 @@ class EnvState(Pytree):
     aux: dict  # the force filter's state and the drive's delay queue (engine.init_state)
     q_m: Vec  # measured joint positions of sample k [rad]
     F_m: Vec  # measured force of sample k, told wall's frame [N]
+    X: Vec  # the actual end-effector position of sample k, told wall's frame [m] (the reward's)
+    F_e: Vec  # the actual contact force of sample k [N] (the reward's; F_m is what the sensor makes of it)
+    refs: tuple  # the reference (X_r, Ẋ_r, F_d) of sample k
     contact: Vec  # the reward's contact mode per task axis (D29's rule on the measurements; 1 = contact)
     low_time: Scalar  # [s] how long the measured normal force has been below F_off
     t_entry: Scalar  # [s] when contact was last entered
@@ -94,35 +97,31 @@ class EnvState(Pytree):
     done: jax.Array  # bool: the episode has ended (terminated or truncated)
 
 
-def _nominal_robot(m: Model):
-    """The arm model the controllers know (the task's frame), for the reward's contact mode."""
-    for block in (m.controller, m.observer):
-        if hasattr(block, "robot"):
-            return block.robot
-    return m.plant.robot
-
-
-def _contact_force(m: Model, ps):
-    return m.plant.environment.force(m.plant.robot.fk(ps.q), m.plant.robot.jacobian(ps.q) @ ps.dq)
+def _sample(m: Model, k, ps, F_filt):
+    """What sample k holds before anything acts: the actual X and F_e, the measurements (and the force
+    filter's new state), the reference."""
+    X = m.plant.robot.fk(ps.q)
+    F_e = m.plant.environment.force(X, m.plant.robot.jacobian(ps.q) @ ps.dq)
+    q_m, F_m, F_filt = sens.measure(m.sensors, F_filt, k, ps.q, F_e, m.dt)
+    return dict(X=X, F_e=F_e, q_m=q_m, F_m=F_m, refs=references(m, k * m.dt)), F_filt
 
 
 def reset(m: Model) -> EnvState:
     """The state of sample 0: the scenario's initial plant, observer and controller states, measured."""
     ps, os_, cs, aux = init_state(m)
-    q_m, F_m, F_filt = sens.measure(m.sensors, aux["F_filt"], jnp.zeros((), jnp.int64), ps.q, _contact_force(m, ps), m.dt)
-    n = ps.q.shape[0]
+    k = jnp.zeros((), jnp.int64)
+    sample, F_filt = _sample(m, k, ps, aux["F_filt"])
     return EnvState(
-        k=jnp.zeros((), jnp.int64),
+        k=k,
         plant=ps,
         observer=os_,
         controller=cs,
         aux=dict(aux, F_filt=F_filt),
-        q_m=q_m,
-        F_m=F_m,
-        contact=jnp.zeros_like(F_m),
+        **sample,
+        contact=jnp.zeros_like(sample["F_m"]),
         low_time=jnp.zeros(()),
         t_entry=jnp.asarray(jnp.inf),
-        u_prev=jnp.zeros(n),
+        u_prev=jnp.zeros_like(ps.q),
         done=jnp.array(False),
     )
 
@@ -130,7 +129,7 @@ def reset(m: Model) -> EnvState:
 def observe(m: Model, s: EnvState, estimates: bool) -> dict:
     """The observation of sample k (module docstring, step 1), in the scenario's task coordinates (the
     told wall's frame turned back: what a force sensor on the arm and the TOML's reference give)."""
-    X_r, dX_r, F_d = references(m, s.k * m.dt)
+    X_r, dX_r, F_d = s.refs
     R = m.reference.frame
     back = (lambda v: v) if R is None else (lambda v: R.T @ v)
     obs = dict(q=s.q_m, F_e=back(s.F_m), X_r=back(X_r), dX_r=back(dX_r), F_d=back(F_d))
@@ -147,30 +146,22 @@ def step(m: Model, task: Task, s: EnvState, action, residual: bool = False):
     divergence's penalty)."""
     k, t = s.k, s.k * m.dt
     ps, os_, cs, aux = s.plant, s.observer, s.controller, s.aux
-    refs = references(m, t)
-    X_r, dX_r, F_d = refs
+    X_r, dX_r, F_d = s.refs
     if residual:
-        x2 = ps.dq if m.true_states else None
-        x3 = ps.i if (m.true_states or m.measured_current) else None
-        cs2, u_model, _ = update(m, k, os_, cs, s.q_m, s.F_m, refs, x2=x2, x3=x3)
+        x2, x3 = state_inputs(m, ps)
+        cs2, u_model, _ = update(m, k, os_, cs, s.q_m, s.F_m, s.refs, x2=x2, x3=x3)
     else:
         cs2, u_model = cs, jnp.zeros_like(ps.q)
     u_cmd = sens.saturate(m.actuator, jnp.clip(u_model + action, -task.u_bound, task.u_bound))
-    if m.actuator.delay_samples:
-        queue = jnp.concatenate([aux["u_queue"], u_cmd[None]])
-        u, queue = queue[0], queue[1:]
-    else:
-        u, queue = u_cmd, aux["u_queue"]
+    u, queue = delayed(m, aux["u_queue"], u_cmd)
     os2, _ = m.observer.step(os_, ObserverInputs(q=s.q_m, u=u, F_e=s.F_m, dt=m.dt))
     ps2 = plant_mod.rk4_step(m.plant, t, ps, u, m.dt, m.substeps)
-    q_m2, F_m2, F_filt2 = sens.measure(m.sensors, aux["F_filt"], k + 1, ps2.q, _contact_force(m, ps2), m.dt)
+    sample2, F_filt2 = _sample(m, k + 1, ps2, aux["F_filt"])
 
     # reward of sample k (module docstring)
-    X = m.plant.robot.fk(ps.q)
-    F_e = _contact_force(m, ps)
-    E = X_r - X
+    E = X_r - s.X
     P = task.n_pos
-    X_m = _nominal_robot(m).fk(s.q_m)
+    X_m = nominal_robot(m).fk(s.q_m)
     contact, entered, _, low_time = update_mode_measured(
         s.contact, s.F_m, X_r, X_m, dX_r, s.low_time, task.F_on, task.F_off, task.t_lost, m.dt
     )
@@ -189,7 +180,7 @@ def step(m: Model, task: Task, s: EnvState, action, residual: bool = False):
             [
                 task.w_pos * free * jnp.sum(E[:P] ** 2) / task.s_pos**2,
                 task.w_orient * free * jnp.sum(E[P:] ** 2) / task.s_orient**2,
-                task.w_force * settled * (F_d[0] - F_e[0]) ** 2 / task.s_force**2,
+                task.w_force * settled * (F_d[0] - s.F_e[0]) ** 2 / task.s_force**2,
                 late * task.w_volt * excess,
                 late * task.w_chatter * chatter,
             ]
@@ -204,8 +195,7 @@ def step(m: Model, task: Task, s: EnvState, action, residual: bool = False):
         observer=os2,
         controller=cs2,
         aux=dict(F_filt=F_filt2, u_queue=queue),
-        q_m=q_m2,
-        F_m=F_m2,
+        **sample2,
         contact=contact,
         low_time=low_time,
         t_entry=t_entry,

@@ -28,55 +28,35 @@ import numpy as np
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
-from jax.flatten_util import ravel_pytree
 
 from .._setup import configure
 from ..engine import stack
 from ..errors import ArgumentError
-from . import core
 from .contact import ContactEnv, _numpy
 
 __all__ = ["ContactVectorEnv"]
 
 
-def _compile(m, task: core.Task, residual: bool, estimates: bool, batched_model: bool):
-    """(pack, reset, step) compiled for ``m``'s structure: the models (one, or one per lane), the task and
-    the states travel as flat vectors (one row per lane), so that a call passes three arrays, not
-    hundreds of leaves."""
-    _, unravel_p = ravel_pytree((m, task))
-    _, unravel_s = ravel_pytree(core.reset(m))
+def _compile(fns, batched_model: bool):
+    """(reset, step) of B lanes: the single environment's pure flat functions (:class:`ContactEnv`'s
+    ``_Compiled``) under ``vmap``, over one packed model or one per lane. ``step`` takes each lane's reset
+    state and observation too (fixed between resets), for the next-step autoreset."""
     m_axis = 0 if batched_model else None
 
-    def one_reset(p):
-        m_, _ = unravel_p(p)
-        s = core.reset(m_)
-        return ravel_pytree(s)[0], core.observe(m_, s, estimates)
+    def one_step(p, x, a, x0, obs0):
+        x2, obs, r, term, trunc, u, _, terms = fns.step_flat(p, x, a)
+        was = fns.unravel_state(x).done  # next-step autoreset: a lane that ended last step starts again now
+        keep = lambda fresh, stepped: jnp.where(was, fresh, stepped)
+        return keep(x0, x2), jax.tree_util.tree_map(keep, obs0, obs), keep(0.0, r), term & ~was, trunc & ~was, u, keep(0.0, terms)
 
-    def one_step(p, x, a):
-        m_, task_ = unravel_p(p)
-        s = unravel_s(x)
-        s0 = core.reset(m_)
-        s2, r, term, trunc, u, _, terms = core.step(m_, task_, s, a, residual)
-        was = s.done  # next-step autoreset: a lane that ended last step starts again now
-        s2 = jax.tree_util.tree_map(lambda x0, x_: jnp.where(was, x0, x_), s0, s2)
-        return (
-            ravel_pytree(s2)[0],
-            core.observe(m_, s2, estimates),
-            jnp.where(was, 0.0, r),
-            term & ~was,
-            trunc & ~was,
-            u,
-            jnp.where(was, 0.0, terms),
-        )
+    reset = jax.jit(jax.vmap(fns.reset_flat))  # over rows of packed models (one row when every lane has the same)
+    step = jax.jit(jax.vmap(one_step, in_axes=(m_axis, 0, 0, 0, 0)))
+    return reset, step
 
-    def pack(models, task_):
-        if batched_model:
-            return jax.vmap(lambda mm: ravel_pytree((mm, task_))[0])(models)
-        return ravel_pytree((models, task_))[0]
 
-    reset = jax.jit(jax.vmap(one_reset))  # over rows of packed models (one row when every lane has the same)
-    step = jax.jit(jax.vmap(one_step, in_axes=(m_axis, 0, 0)))
-    return pack, reset, step
+def _pack_lanes(fns, models, task):
+    """The stacked models of the lanes, packed one row each."""
+    return jax.vmap(lambda mm: fns.pack(mm, task))(models)
 
 
 class ContactVectorEnv(VectorEnv):
@@ -108,11 +88,13 @@ class ContactVectorEnv(VectorEnv):
         self.single_observation_space = self.single.observation_space
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
-        self._pack, self._reset_fn, self._step_fn = _compile(self.single.model, self.task, residual, estimates, self.randomize)
+        fns = self.single._fns
+        self._reset_fn, self._step_fn = _compile(fns, self.randomize)
         self.models = self.single.model  # stacked draws after reset() under randomize
-        self._p = None if self.randomize else self._pack(self.models, self.task)
+        self._p = None if self.randomize else fns.pack(self.models, self.task)
+        self._start: tuple | None = None  # each lane's reset state and observation (the autoreset's)
         self.draws: list[int] | None = None
-        self._state = None
+        self._state: Any = None
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         if seed is not None:
@@ -132,10 +114,11 @@ class ContactVectorEnv(VectorEnv):
             picked = [self.single._draw(int(i)) for i in draws]
             self.draws = [i for i, _ in picked]
             self.models = stack([m for _, m in picked])
-            self._p = self._pack(self.models, self.task)
+            self._p = _pack_lanes(self.single._fns, self.models, self.task)
         elif "draws" in options:
             raise ArgumentError("options", "'draws' picks Monte Carlo plants: make the environment with randomize=True")
         self._state, obs = self._reset_fn(self._p) if self.randomize else self._reset_batch()
+        self._start = (self._state, obs)
         return _numpy(obs), {}
 
     def _reset_batch(self):
@@ -143,10 +126,10 @@ class ContactVectorEnv(VectorEnv):
         assert self._p is not None  # packed at construction when there are no draws
         x, obs = self._reset_fn(self._p[None])
         rep = lambda a: np.repeat(np.asarray(a), self.num_envs, axis=0)
-        return jnp.asarray(rep(x)), {k: rep(v) for k, v in obs.items()}
+        return jnp.asarray(rep(x)), {k: jnp.asarray(rep(v)) for k, v in obs.items()}
 
     def step(self, actions):
-        if self._state is None:
+        if self._start is None:
             raise ArgumentError("step", "call reset() first")
         a = np.asarray(actions, dtype=np.float64)
         if a.shape != (self.num_envs, self.n):
@@ -157,7 +140,7 @@ class ContactVectorEnv(VectorEnv):
             raise ArgumentError(
                 "actions", "must be finite; lanes with NaN or inf: " + str(np.flatnonzero(~np.isfinite(a).all(axis=1)).tolist())
             )
-        self._state, obs, r, term, trunc, u, terms = self._step_fn(self._p, self._state, a)
+        self._state, obs, r, term, trunc, u, terms = self._step_fn(self._p, self._state, a, *self._start)
         every = np.ones(self.num_envs, bool)
         info = {"u": np.asarray(u), "_u": every, "reward_terms": np.asarray(terms), "_reward_terms": every}
         return _numpy(obs), np.asarray(r), np.asarray(term), np.asarray(trunc), info
