@@ -125,6 +125,12 @@ def test_residual_zero_action_is_the_controller_with_real_sensors_and_drive():
     F = np.array([o["F_e"] for o in rec["obs"][:-1]])
     assert np.max(np.abs(F - sig["F_meas"])) <= 1e-9 * np.max(np.abs(sig["F_meas"]))
     assert np.std(np.diff(F[:3000, 1])) > 0  # the noise is there
+    # the voltage-excess term counts the saturated samples after the first second (at the limit, none beyond it)
+    t = np.arange(len(u)) * 1e-3
+    sat = (t >= 1.0) & np.any(np.abs(u) >= 300.0 * (1 - 1e-9), axis=1)
+    assert sat.sum() > 10
+    excess = np.array([i["reward_terms"]["voltage_excess"] for i in rec["info"]])
+    np.testing.assert_allclose(excess, -1.0 * sat / len(u), rtol=1e-12, atol=1e-18)
     # the delay: the applied voltage is the controller's of the sample before
     u_model = np.array([i["u_model"] for i in rec["info"]])
     np.testing.assert_allclose(u[1:], np.clip(u_model[:-1], -300, 300), rtol=0, atol=1e-12)
@@ -314,6 +320,12 @@ def test_a_whole_episode_in_one_scan_is_the_environments_and_its_gradient_is_rig
     rewards, ended = core.rollout(m, task, policy, jnp.zeros(4), residual=True)
     assert not bool(ended)
     np.testing.assert_allclose(np.asarray(rewards), rec["r"], rtol=1e-7, atol=1e-15)  # two compiled programs, into contact
+    # the orientation term reads the task coordinates past the position ones (a pose task's rotation vector):
+    # declaring t1 an "orientation" axis, weighted to its scale, must give the same rewards
+    as_orient = task.replace(n_pos=1, w_orient=task.w_pos * (task.s_orient / task.s_pos) ** 2)
+    np.testing.assert_allclose(
+        np.asarray(core.rollout(m, as_orient, policy, jnp.zeros(4), residual=True)[0]), np.asarray(rewards), rtol=1e-12, atol=1e-18
+    )
     g = np.asarray(jax.grad(ret)(jnp.zeros(4)))
     assert np.all(np.abs(g) > 0)
     for i in range(4):
