@@ -42,7 +42,7 @@ HC_K = (1.0e3, 50.0 / (1.5 * 50.0 / 2000.0) ** 1.5, 5.0e4, 5.0e5, 5.0e6)
 TOLD = {"controller.x_e_nominal": 1.3, "controller.K_e_nominal": 2000.0}
 CONTROLLERS = {
     "anic": {},
-    "anic (0.5 scheme)": {"fixes.robust_force_loop": False, "fixes.force_mode_rule": False},
+    "anic (0.5 scheme)": {"controller.force_law": "stiffness"},
     "impedance_ct": {"controller.kind": "impedance_ct"},
     "hybrid_pi": {"controller.kind": "hybrid_pi"},
     "force_pi": {"controller.kind": "force_pi"},

@@ -41,7 +41,7 @@ CONTACTS = {
 }
 CONTROLLERS = {
     "anic": {},
-    "anic (0.5 scheme)": {"fixes.robust_force_loop": False, "fixes.force_mode_rule": False},
+    "anic (0.5 scheme)": {"controller.force_law": "stiffness"},
     "force_pi": {"controller.kind": "force_pi"},
     "hybrid_pi": {"controller.kind": "hybrid_pi"},
 }

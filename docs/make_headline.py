@@ -14,7 +14,7 @@ import re
 from pathlib import Path
 
 import anic
-from anic.scenario.schema import RELEASE_02
+from anic.scenario.resolve import VARIANTS
 
 ROOT = Path(__file__).resolve().parents[1]
 BEGIN, END = "<!-- headline:begin -->", "<!-- headline:end -->"
@@ -70,7 +70,7 @@ def table() -> str:
         ("Case 1", anic.run("case1")),
         ("Case 2", anic.run("case2")),
         ("Case 3", anic.run("case3")),
-        ("Case 1, 0.2 settings", anic.run("case1", RELEASE_02)),
+        ("Case 1, 0.2 settings", anic.run("case1", VARIANTS["0.2"])),
         ("Case 1 as printed", anic.run("case1", variant="as_printed")),
     ]
     lines = ["| metric | " + " | ".join(n for n, _ in runs) + " |", "|---" * (len(runs) + 1) + "|"]

@@ -13,7 +13,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 import anic  # noqa: E402
-from anic.scenario.schema import RELEASE_02  # noqa: E402
+from anic.scenario.resolve import VARIANTS  # noqa: E402
 
 LIMITS = {"actuator.voltage_limit": 48.0, "sensors.encoder_counts": 65536, "sensors.force_noise_std": 0.5, "actuator.delay_samples": 1}
 #: the 0.2 release's defaults (Table 1's observer network settings, abrupt switches)
@@ -26,8 +26,8 @@ RUNS = [
     ("1-sample delay", "case1", {"actuator.delay_samples": 1}),
     ("all four, Case 1 gains", "case1", LIMITS),
     ("all four, case1_realistic", "case1_realistic", {}),
-    ("0.2 settings, ±48 V", "case1", {**RELEASE_02, "actuator.voltage_limit": 48.0}),
-    ("0.2 settings, all four, case1_realistic", "case1_realistic", RELEASE_02),
+    ("0.2 settings, ±48 V", "case1", {**VARIANTS["0.2"], "actuator.voltage_limit": 48.0}),
+    ("0.2 settings, all four, case1_realistic", "case1_realistic", VARIANTS["0.2"]),
 ]
 OUT = Path(__file__).parent / "figures" / "realism"
 

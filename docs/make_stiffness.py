@@ -19,7 +19,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 import anic  # noqa: E402
-from anic.scenario.schema import RELEASE_02  # noqa: E402
+from anic.scenario.resolve import VARIANTS  # noqa: E402
 
 STIFFNESS = [200.0, 500.0, 2000.0, 5000.0, 20000.0, 50000.0, 100000.0]  # N/m
 WALLS = [0.9, 1.3, 1.5]  # x_e [m]; the circle reaches x = 1.6 m
@@ -43,7 +43,7 @@ def main():
         for K in STIFFNESS:
             grid[("0.3", x_e, K)] = anic.run("case1", {**TOLD, "environment.K_e": K, "environment.x_e": x_e})
     for K in STIFFNESS:
-        grid[("0.2", 1.3, K)] = anic.run("case1", {**RELEASE_02, **TOLD, "environment.K_e": K})
+        grid[("0.2", 1.3, K)] = anic.run("case1", {**VARIANTS["0.2"], **TOLD, "environment.K_e": K})
     grid_true = {K: anic.run("case1", {**TOLD, "environment.K_e": K}, true_states=True) for K in (2000.0, 20000.0, 100000.0)}
     damped = {B: anic.run("case1", {**TOLD, "environment.B_e": B}) for B in DAMPING}
 

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from anic import FIXES
-from anic.scenario.schema import RELEASE_05
+from anic.scenario.resolve import VARIANTS
 from conftest import cached_run
 
 
@@ -105,17 +105,22 @@ SHORT = {"simulation.duration": 10.0}  # one contact phase (t = 3.7 ... 6.8 s)
         ("force_ramp", "max_abs_voltage_V", 3.0),
         ("boundary_layer", "rms_voltage_step_V", 3.0),
         ("bumpless_switch", "max_abs_voltage_V", 3.0),
-        # D25: the force integral, also on the paper's wall; under D28 the normal channel is D28's, so D25 is
-        # reverted in the 0.5 scheme it belongs to
-        ("stiffness_adaptation", "rms_force_err_contact_N", 2.0),
     ],
 )
 def test_reverting_a_fix_degrades_what_it_fixes(fix, metric, factor):
     """Evidence for docs/paper-deviations.md: each correction that matters, reverted alone."""
-    within = {"fixes.robust_force_loop": False, "fixes.force_mode_rule": False} if fix == "stiffness_adaptation" else {}
-    base = cached_run("case1", {**SHORT, **within}).metrics
-    rev = cached_run("case1", {**SHORT, **within, f"fixes.{fix}": False}).metrics
+    base = cached_run("case1", SHORT).metrics
+    rev = cached_run("case1", {**SHORT, f"fixes.{fix}": False}).metrics
     assert rev["diverged"] or rev[metric] > factor * base[metric]
+
+
+@pytest.mark.slow
+def test_the_stiffness_law_beats_the_printed_one_on_the_papers_wall():
+    """D25 against Eq. 44 as printed (the contact law its flag replaced until 0.9): the force integral
+    matters also on the paper's wall (the 0.5 scheme's own comparison)."""
+    base = cached_run("case1", {**SHORT, "controller.force_law": "stiffness"}).metrics
+    printed = cached_run("case1", {**SHORT, "controller.force_law": "printed"}).metrics
+    assert printed["diverged"] or printed["rms_force_err_contact_N"] > 2.0 * base["rms_force_err_contact_N"]
 
 
 @pytest.mark.slow
@@ -180,7 +185,7 @@ def test_the_observer_network_learns_an_unknown_payload():
     learning network removes the velocity-estimate bias that the law switched off leaves. Measured
     with the 0.5 normal loop: under D28 the payload run fails in contact (the next test), which is
     not what this one is about."""
-    old_loop = {"fixes.robust_force_loop": False, "fixes.force_mode_rule": False}
+    old_loop = {"controller.force_law": "stiffness"}
     on = _run_built("case1_payload", old_loop).metrics
     off = _run_built("case1_payload", old_loop, observer_learn=False).metrics
     assert on["rms_vel_obs_err_rad_s"] < 0.25 * off["rms_vel_obs_err_rad_s"]
@@ -230,7 +235,7 @@ def test_controller_network_2_learns_a_motor_mismatch():
 
 
 #: the 0.5 scheme (D25's normal channel and D13/D25's mode rule); D28/D29 replace both by default
-V05 = RELEASE_05
+V05 = VARIANTS["0.5"]
 
 #: D25 (within the 0.5 scheme) on walls the controller is not told about (controller.K_e_nominal = 2000 N/m), 50 s:
 #: (x_e [m], K_e [N/m], force RMS bound [N]); measured 0.039, 0.007, 0.017, 0.065, 0.16, 0.30 N at
@@ -269,7 +274,7 @@ def test_any_wall_stiffness_is_regulated(x_e, K_e, force_bound):
 def test_without_d25_soft_and_stiff_walls_fail(K_e):
     """The evidence of D25: with the fix off, a 200 N/m wall costs the free-space bound (the exit
     comes 25 cm inside the wall) and a 20 kN/m wall the force loop (70 N RMS)."""
-    m = cached_run("case1", {**V05, "controller.K_e_nominal": 2000.0, "environment.K_e": K_e, "fixes.stiffness_adaptation": False}).metrics
+    m = cached_run("case1", {"controller.force_law": "printed", "controller.K_e_nominal": 2000.0, "environment.K_e": K_e}).metrics
     if K_e < 2000.0:
         assert m["rms_pos_err_free_m"] > 0.01
     else:

@@ -8,7 +8,7 @@ import math
 import pytest
 
 from anic.cli import main
-from anic.scenario.schema import RELEASE_05
+from anic.scenario.resolve import VARIANTS
 from anic.studies.compare import compare, entries
 
 pytestmark = pytest.mark.slow  # every entry of compare, twice
@@ -25,7 +25,7 @@ def case1_all():
 def payload():
     # the observer network's findings, measured under the 0.5 normal loop: under D28 the payload run fails
     # in contact (docs/paper-deviations.md, D28's negative findings), which is not what these tests are about
-    return compare("case1_payload", {**SHORT, **RELEASE_05}, only="anic,anic_no_nn,anic_true_states,anic_table1_rate")
+    return compare("case1_payload", {**SHORT, **VARIANTS["0.5"]}, only="anic,anic_no_nn,anic_true_states,anic_table1_rate")
 
 
 def test_every_entry_runs_and_gives_finite_metrics(case1_all):
@@ -99,7 +99,7 @@ def test_classical_baselines_with_a_current_sensor(case1_all):
 def test_stiff_wall_defeats_the_papers_contact_gain_without_d25():
     """Without D25 (in the 0.5 scheme), Λ_x K_e = 0.1 m/(N s) x 20 kN/m = 2000 1/s: the force loop is too
     fast for 1 ms, even with true states; with the default (D28) the same entries regulate the wall."""
-    off = compare("case1_stiff_wall", {**SHORT, **RELEASE_05, "fixes.stiffness_adaptation": False}, only="anic,anic_true_states")
+    off = compare("case1_stiff_wall", {**SHORT, "controller.force_law": "printed"}, only="anic,anic_true_states")
     for r in off.values():
         assert r.metrics["rms_force_err_contact_N"] > 10.0
     on = compare("case1_stiff_wall", SHORT, only="anic,anic_true_states")

@@ -10,11 +10,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from anic.scenario.schema import RELEASE_05
+from anic.scenario.resolve import VARIANTS
 from conftest import cached_run
 
 TOLD = {"controller.x_e_nominal": 1.3, "controller.K_e_nominal": 2000.0}
-V05 = RELEASE_05
+V05 = VARIANTS["0.5"]
 
 #: (name, environment, measured force RMS [N] under the default, whether the 0.5 scheme fails it)
 HEADLINE = [

@@ -9,8 +9,7 @@ import pytest
 
 import anic
 from anic.scenario import parts
-from anic.scenario.resolve import resolve
-from anic.scenario.schema import RELEASE_02
+from anic.scenario.resolve import VARIANTS, resolve
 from anic.world import sensors
 from conftest import cached_run
 
@@ -47,7 +46,7 @@ def test_measure_quantises_adds_seeded_noise_and_filters():
 
 def test_voltage_limit_alone_broke_force_regulation_with_the_02_settings():
     """The prototype's finding, reproduced with the 0.2 settings: at +-48 V the force is lost."""
-    m = cached_run("case1", {**RELEASE_02, "actuator.voltage_limit": 48.0}).metrics
+    m = cached_run("case1", {**VARIANTS["0.2"], "actuator.voltage_limit": 48.0}).metrics
     ok = cached_run("case1").metrics
     assert m["max_abs_voltage_V"] <= 48.0 + 1e-9
     assert m["peak_contact_force_N"] > 100.0

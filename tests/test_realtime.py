@@ -135,7 +135,7 @@ def test_the_force_rule_stops_a_loop_that_does_not_regulate():
     """The 0.5 scheme on a damped wall (B_e = 150 N s/m, D28) commands kilovolts in contact: the health
     rule stops it there, while the default runs the same wall to the end healthy."""
     keys = {"simulation.duration": 5.0, "environment.B_e": 150.0}
-    old = anic.resolve("case1", {**keys, "fixes.robust_force_loop": False, "fixes.force_mode_rule": False})
+    old = anic.resolve("case1", {**keys, "controller.force_law": "stiffness"})
     ctrl = anic.RealtimeController(old)
     _drive(ctrl, anic.build(old), 5000)
     assert not ctrl.healthy and ctrl.failed_at * ctrl.dt > 3.0  # after the first contact at ~3.7 s

@@ -13,7 +13,7 @@ from typing import Any, TypeVar, dataclass_transform
 
 import jax
 
-__all__ = ["Pytree", "pytree", "static"]
+__all__ = ["Pytree", "one_kernel", "pytree", "static"]
 
 T = TypeVar("T")
 
@@ -45,3 +45,12 @@ def pytree(cls: type[T]) -> type[T]:
     if not hasattr(cls, "replace"):
         cls.replace = lambda self, **kw: dataclasses.replace(self, **kw)  # type: ignore[attr-defined]
     return cls
+
+
+def one_kernel(*arrays):
+    """The arrays (of one shape), computed together: stacked behind an optimisation barrier, XLA:CPU
+    evaluates them in one kernel, once, where it would otherwise give each its own kernel or recompute
+    them inside every consumer (a layout choice, the values are the same; on CPU the loop's cost is its
+    number and size of kernels, docs/performance.md)."""
+    v = jax.lax.optimization_barrier(jax.numpy.stack(arrays))
+    return tuple(v[i] for i in range(len(arrays)))

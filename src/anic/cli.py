@@ -39,7 +39,7 @@ from .report import write_report
 from .results.montecarlo_report import summary_markdown
 from .results.rundir import write
 from .scenario.registry import CONTROLLERS
-from .scenario.resolve import parse_override, resolve, to_toml
+from .scenario.resolve import VARIANTS, parse_override, resolve, to_toml
 from .scenario.schema import PRESETS
 from .studies.compare import compare, select
 from .studies.montecarlo import run_study
@@ -262,9 +262,10 @@ def scenario_args(sp: argparse.ArgumentParser, *, variant: bool = True) -> None:
     if variant:
         sp.add_argument(
             "--variant",
-            choices=["corrected", "as_printed"],
+            choices=list(VARIANTS),
             default=None,
-            help="corrected (default: all fixes of docs/paper-deviations.md) or as_printed",
+            help="corrected (default: all fixes of docs/paper-deviations.md), as_printed, or a release's scheme: "
+            "0.5 (its contact law, D25), 0.2 (its settings)",
         )
     sp.add_argument(
         "--set",

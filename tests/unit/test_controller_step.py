@@ -14,17 +14,36 @@ from _hand import boundary_layer, fk, jac, np_tree, rbf, robot_dict
 
 import anic
 from anic.control import controller as ctrl
+from anic.control.blocks import ControlInputs
+from anic.control.laws import PrintedLaw
+from anic.control.laws.stiffness import StiffnessState
 
 DT = 1e-3
 
 
 @pytest.fixture(scope="module")
 def params():
-    """Case 1's controller with the 0.5 normal channel (D25) and mode rule (D13): the hand model below
-    writes those equations; the robust force loop (D28) and the force-measured mode rule (D29) that
-    replace them by default are tested in test_force_loop.py."""
-    p = anic.build(anic.resolve("case1")).controller
-    return p.replace(robust_force_loop=False, force_mode_rule=False)
+    """Case 1's controller with the 0.5 release's contact law (D25, ``controller.force_law = "stiffness"``):
+    the hand model below writes those equations, and with ``stiffness=False`` the printed law's; the robust
+    law (D28, D29) that replaces them by default is tested in test_force_loop.py."""
+    return anic.build(anic.resolve("case1", {"controller.force_law": "stiffness"})).controller
+
+
+def _step(p, s, X_r, dX_r, F_d, q, x2h, x3h, F_e):
+    """``controller.step`` on the inputs as the engine hands them over (:class:`ControlInputs`)."""
+    return ctrl.step(p, s, ControlInputs(X_r=X_r, dX_r=dX_r, F_d=F_d, q=q, dq_hat=x2h, i_hat=x3h, F_e=F_e, dt=DT))
+
+
+def _printed(p):
+    """The same controller with the printed contact law (what fixes.stiffness_adaptation = false selected until 0.9)."""
+    return p.replace(law=PrintedLaw())
+
+
+def _flat(tree):
+    """The ANIC's state as one dict: its own fields and its contact law's."""
+    d = np_tree(tree)
+    law = d.pop("law", {})
+    return {**d, **(law if isinstance(law, dict) else {})}
 
 
 def _state(p, rng, contact=(0.0, 0.0), started=1.0, K_hat=5000.0):
@@ -35,28 +54,23 @@ def _state(p, rng, contact=(0.0, 0.0), started=1.0, K_hat=5000.0):
     W2 = 0.8 * rng.standard_normal((20, 2))
     pen2 = np.array([1e-4, 0.0])
     X_prev = fk(robot_dict(p.robot), np.array([0.35, 0.55])) - np.array([1.2e-5, -0.4e-5])
-    return ctrl.ControllerState(
-        W1,
-        W2,
-        np.array(contact),
-        np.array([1.7, 0.0]),
-        np.array([3.0, -2.0]),
-        np.array([2.0, -1.5]),
-        np.array(started),
-        np.array([0.004, 0.0]),
-        np.array([0.3, 0.0]),
-        K_hat * pen2,
-        pen2,
-        np.array([0.04, 0.0]),
-        X_prev,
-        np.array([0.005, 0.0]),
-        *_unused_by_the_05_scheme(),
+    law = (
+        StiffnessState(k_num=K_hat * pen2, k_den=pen2, f_int=np.array([0.04, 0.0]), X_prev=X_prev, v_corr=np.array([0.005, 0.0]))
+        if not isinstance(p.law, PrintedLaw)
+        else ()
     )
-
-
-def _unused_by_the_05_scheme():
-    """The state of D28/D29 (low_time, x_cap, x_s, F_s, F_d_prev, wall_stats, F_prev), which these tests' scheme never reads."""
-    return (np.array(0.0), np.array(ctrl.NO_CAP), np.array(0.0), np.array(0.0), np.array(0.0), np.zeros(5), np.zeros(2), np.zeros(5))
+    return ctrl.ControllerState(
+        W1=W1,
+        W2=W2,
+        contact=np.array(contact),
+        f_offset=np.array([1.7, 0.0]),
+        s_prev=np.array([3.0, -2.0]),
+        ds=np.array([2.0, -1.5]),
+        started=np.array(started),
+        x_offset=np.array([0.004, 0.0]),
+        blend=np.array([0.3, 0.0]),
+        law=law,
+    )
 
 
 def _settled(p, s, inputs, **flags):
@@ -90,7 +104,7 @@ def hand_step(
     robust=True,
 ):
     """The ANIC sample written from the paper's equations (with our corrections where flagged)."""
-    P, S = np_tree(p), np_tree(s)
+    P, S = {**np_tree(p), **np_tree(p.law)}, _flat(s)
     rd = robot_dict(p.robot)
     X, J = fk(rd, q), jac(rd, q)
     dXh = J @ x2h
@@ -121,7 +135,7 @@ def hand_step(
         blend, e_off = np.zeros(2), np.zeros(2)
     E_star = np.where(contact > 0.5, F_ref - F_e, E - e_off)  # Eq. (43)
     # D25: the force integral since the entry, and Λ_x scaled by K_e,nom / K̂_e in contact
-    f_int = (np.where(contact > 0.5, S["f_int"] + DT * (F_ref - F_e), 0.0) if not entered else np.zeros(2)) if stiffness else S["f_int"]
+    f_int = (np.where(contact > 0.5, S["f_int"] + DT * (F_ref - F_e), 0.0) if not entered else np.zeros(2)) if stiffness else np.zeros(2)
     Lam = np.where(contact > 0.5, P["Lambda_contact"] * scale, P["Lambda_free"])
     dX_ref = np.where(contact > 0.5, blend * dX_r, (1 - blend) * dX_r) if ref_velocity_contact else dX_r
     # D25: along x in contact (and in contact before), Jx̂2 corrected toward the finite difference of X
@@ -129,9 +143,10 @@ def hand_step(
         a = DT / P["tau_velocity"]
         corr = np.array([S["v_corr"][0] + a * ((X[0] - S["X_prev"][0]) / DT - dXh[0] - S["v_corr"][0]), 0.0])
     else:
-        corr = np.zeros(2) if stiffness else S["v_corr"]
+        corr = np.zeros(2)
     dXc = dXh + (corr if stiffness else 0.0)
-    z1 = dX_ref - dXc + Lam * (E_star + np.where(contact > 0.5, P["force_integral"] * f_int, 0.0))  # Eq. (44), D25
+    k_I = P["force_integral"] if stiffness else 0.0  # the printed law has no force integral
+    z1 = dX_ref - dXc + Lam * (E_star + np.where(contact > 0.5, k_I * f_int, 0.0))  # Eq. (44), D25
     centers1, centers2, width = P["net1"]["centers"], P["net2"]["centers"], P["net1"]["width"]
     phi1 = rbf(np.concatenate([X, dXh, E_star]), centers1, width)
     nn1 = S["W1"].T @ phi1
@@ -166,10 +181,11 @@ def hand_step(
         dW1, dW2 = np.zeros_like(S["W1"]), np.zeros_like(S["W2"])
     # D25: the running means move only while the tip presses the wall (F_e > 0, p > 0)
     pen = np.array([X[0] - x_e, 0.0])
-    a = DT / P["tau_stiffness"]
     pressing = (F_e > 0) & (pen > 0)
-    k_num = np.where(pressing, S["k_num"] + a * (F_e * pen - S["k_num"]), S["k_num"])
-    k_den = np.where(pressing, S["k_den"] + a * (pen**2 - S["k_den"]), S["k_den"])
+    if stiffness:
+        a = DT / P["tau_stiffness"]
+        k_num = np.where(pressing, S["k_num"] + a * (F_e * pen - S["k_num"]), S["k_num"])
+        k_den = np.where(pressing, S["k_den"] + a * (pen**2 - S["k_den"]), S["k_den"])
     new = dict(
         W1=S["W1"] + DT * dW1,
         W2=S["W2"] + DT * dW2,
@@ -180,12 +196,9 @@ def hand_step(
         started=1.0,
         x_offset=e_off * np.exp(-DT / P["tau_switch"]),
         blend=blend * np.exp(-DT / P["tau_switch"]),
-        k_num=k_num,
-        k_den=k_den,
-        f_int=f_int,
-        X_prev=X,
-        v_corr=corr,
     )
+    if stiffness:  # the printed law keeps no state
+        new.update(k_num=k_num, k_den=k_den, f_int=f_int, X_prev=X, v_corr=corr)
     out = dict(
         z1=z1,
         z2=z2,
@@ -204,12 +217,13 @@ def hand_step(
 
 
 def _check(p, s, inputs, **flags):
-    new, u, out = ctrl.step(p, s, *inputs, DT)
+    new, u, out = _step(p, s, *inputs)
     h_new, h_u, h_out = hand_step(p, s, *inputs, **flags)
     np.testing.assert_allclose(np.asarray(u), h_u, rtol=1e-9, atol=1e-9)
     for k, v in h_out.items():
         np.testing.assert_allclose(np.asarray(out[k]), v, rtol=1e-9, atol=1e-12, err_msg=k)
-    got = np_tree(new)
+    got = _flat(new)
+    assert set(got) == set(h_new)  # nothing in the state the equations do not have
     for k, v in h_new.items():
         np.testing.assert_allclose(got[k], v, rtol=1e-9, atol=1e-12, err_msg=k)
     return h_out
@@ -279,15 +293,15 @@ def test_contact_entry_starts_the_force_reference_at_the_measured_force(params):
 def test_force_reference_decays_to_the_desired_force_with_tau_force(params):
     """F_ref = F_d + (F_e - F_d)|entry exp(-(t - t_entry)/τ_F), τ_F = 0.05 s (D7; without D25, whose
     estimate would learn this test's inconsistent 10 N at 0.26 m as a soft wall)."""
-    params = params.replace(stiffness_adaptation=False)
+    params = _printed(params)
     s = _state(params, np.random.default_rng(6)).replace(f_offset=np.zeros(2))
     inputs = _contact_inputs(params, F_e_x=10.0)
-    s, _, out = ctrl.step(params, s, *inputs, DT)
+    s, _, out = _step(params, s, *inputs)
     assert float(out["F_ref"][0]) == pytest.approx(10.0)
     tau = 0.05
     assert float(params.tau_force) == tau
     for k in range(1, 101):
-        s, _, out = ctrl.step(params, s, *inputs, DT)
+        s, _, out = _step(params, s, *inputs)
         if k in (1, 50, 100):
             assert float(out["F_ref"][0]) == pytest.approx(50.0 - 40.0 * np.exp(-k * DT / tau), rel=1e-12)
     assert float(out["F_ref"][0]) == pytest.approx(50.0 - 40.0 * np.exp(-2.0), rel=1e-12)  # 100 samples = 2 τ
@@ -311,13 +325,13 @@ def test_leaving_the_wall_returns_to_position_tracking(params):
         ("ref_velocity_contact", "ref_velocity_contact"),  # D14: Ẋ_r kept in contact
         ("force_ramp", "force_ramp"),  # D7: E*_x jumps to F_d - F_e
         ("bumpless_switch", "bumpless"),  # D24: the reference velocity and the exit error jump
-        ("stiffness_adaptation", "stiffness"),  # D25: Λ_x fixed, no force integral, the mode rule of D13
+        ("law", "stiffness"),  # the printed contact law: Λ_x fixed, no force integral, the mode rule of D13
         ("learn", "learn"),  # networks frozen (ablation)
         ("robust", "robust"),  # no u_c1, u_c2 (ablation)
     ],
 )
 def test_each_printed_or_ablated_variant(params, flag, hand_flag):
-    p = params.replace(**{flag: False})
+    p = _printed(params) if flag == "law" else params.replace(**{flag: False})
     for j, (contact, inputs) in enumerate(
         (((0.0, 0.0), _free_inputs(params)), ((1.0, 0.0), _contact_inputs(params)), ((0.0, 0.0), _contact_inputs(params, F_e_x=12.0)))
     ):
@@ -338,19 +352,19 @@ def test_switches_fade_the_reference_velocity_and_the_exit_error(params):
     assert float(params.tau_switch) == 0.02
     s = _state(params, np.random.default_rng(9)).replace(blend=np.zeros(2), x_offset=np.zeros(2))
     X_r, dX_r, F_d, q, x2h, x3h, _ = _contact_inputs(params)
-    s, _, out = ctrl.step(params, s, X_r, dX_r, F_d, q, x2h, x3h, np.array([12.0, 0.0]), DT)  # entry
+    s, _, out = _step(params, s, X_r, dX_r, F_d, q, x2h, x3h, np.array([12.0, 0.0]))  # entry
     assert float(out["contact"][0]) == 1.0 and float(s.blend[0]) == pytest.approx(np.exp(-DT / 0.02))
     for _ in range(1, 11):
-        s, _, out = ctrl.step(params, s, X_r, dX_r, F_d, q, x2h, x3h, np.array([12.0, 0.0]), DT)
+        s, _, out = _step(params, s, X_r, dX_r, F_d, q, x2h, x3h, np.array([12.0, 0.0]))
     assert float(s.blend[0]) == pytest.approx(np.exp(-11 * DT / 0.02), rel=1e-12)
     X_out = np.array([float(np.asarray(params.wall.x_e)) - 0.01, X_r[1]])  # the reference leaves the wall: exit
     e_exit = X_out[0] - fk(robot_dict(params.robot), q)[0]
-    s, _, out = ctrl.step(params, s, X_out, dX_r, F_d, q, x2h, x3h, np.array([12.0, 0.0]), DT)
+    s, _, out = _step(params, s, X_out, dX_r, F_d, q, x2h, x3h, np.array([12.0, 0.0]))
     assert float(out["contact"][0]) == 0.0 and float(out["E_star"][0]) == pytest.approx(0.0, abs=1e-15)
     assert float(s.x_offset[0]) == pytest.approx(e_exit * np.exp(-DT / 0.02), rel=1e-12)
     dXh = jac(robot_dict(params.robot), q) @ x2h
     assert float(out["z1"][0]) == pytest.approx(-dXh[0], rel=1e-12)  # neither ẋ_r nor the exit error at once
-    s, _, out = ctrl.step(params, s, X_out, dX_r, F_d, q, x2h, x3h, np.array([12.0, 0.0]), DT)
+    s, _, out = _step(params, s, X_out, dX_r, F_d, q, x2h, x3h, np.array([12.0, 0.0]))
     b = np.exp(-DT / 0.02)
     assert float(out["E_star"][0]) == pytest.approx(e_exit * (1 - b), rel=1e-9)
     assert float(out["z1"][0]) == pytest.approx((1 - b) * dX_r[0] - dXh[0] + 10.0 * e_exit * (1 - b), rel=1e-9)
@@ -359,60 +373,54 @@ def test_switches_fade_the_reference_velocity_and_the_exit_error(params):
 def test_init_is_zero_weights_free_mode(params):
     s = ctrl.init(params, 2)
     assert np.asarray(s.W1).shape == (20, 2) and np.asarray(s.W2).shape == (20, 2)
-    for leaf in (
-        s.W1,
-        s.W2,
-        s.contact,
-        s.f_offset,
-        s.s_prev,
-        s.ds,
-        s.started,
-        s.x_offset,
-        s.blend,
-        s.k_num,
-        s.k_den,
-        s.f_int,
-        s.X_prev,
-        s.v_corr,
-    ):
+    flat = _flat(s)
+    assert set(flat) == {
+        "W1",
+        "W2",
+        "contact",
+        "f_offset",
+        "s_prev",
+        "ds",
+        "started",
+        "x_offset",
+        "blend",
+        "k_num",
+        "k_den",
+        "f_int",
+        "X_prev",
+        "v_corr",
+    }
+    for leaf in flat.values():
         assert np.all(np.asarray(leaf) == 0.0)
     s2 = params.init(2)
     assert np.asarray(s2.W1).shape == (20, 2)
     assert set(params.weights(s2)) == {"W1", "W2"}  # what the engine records
 
 
-def test_the_block_interface_is_the_sample_of_the_equations(params):
-    """``ANIC.step(state, ControlInputs)``, what the engine calls, is :func:`step` on the same inputs."""
-    from anic.control.blocks import ControlInputs
-
-    rng = np.random.default_rng(4)
-    s = _state(params, rng)
+def test_the_block_interface_reports_what_the_engine_records(params):
+    """``ANIC.step(state, ControlInputs)``, what the engine calls, returns the core outputs and every SIGNAL."""
+    s = _state(params, np.random.default_rng(4))
     X_r, dX_r, F_d, q, x2h, x3h, F_e = _free_inputs(params)
-    want = ctrl.step(params, s, X_r, dX_r, F_d, q, x2h, x3h, F_e, DT)
     got = params.step(s, ControlInputs(X_r=X_r, dX_r=dX_r, F_d=F_d, q=q, dq_hat=x2h, i_hat=x3h, F_e=F_e, dt=DT))
+    want = _step(params, s, X_r, dX_r, F_d, q, x2h, x3h, F_e)
     np.testing.assert_array_equal(np.asarray(got[1]), np.asarray(want[1]))
-    assert set(type(params).SIGNALS) <= set(got[2]) and {"contact", "F_ref"} <= set(got[2])
+    assert set(params.signals()) <= set(got[2]) and {"contact", "F_ref"} <= set(got[2])
 
 
-def test_hand_built_params_default_to_the_corrected_scheme():
-    """An ANIC made without the flags is the corrected, learning, robust scheme (what
-    ``build`` makes with the default ``fixes.*``)."""
+def test_one_default_per_parameter():
+    """A gain's default lives in its scenario key only (issue 28): the ANIC's and the contact laws' fields have
+    none but the build ablations (learning, robust terms), and each law's field is its key's last segment."""
     import dataclasses
 
-    c = {f.name: f.default for f in dataclasses.fields(ctrl.ANIC) if f.metadata.get("static")}
-    assert c == dict(
-        w2_sign=True,
-        coupling_term=True,
-        ref_velocity_contact=True,
-        force_ramp=True,
-        boundary_layer=True,
-        bumpless_switch=True,
-        stiffness_adaptation=True,
-        learn=True,
-        robust=True,
-        robust_force_loop=True,
-        force_mode_rule=True,
-    )
+    from anic.control.laws import RobustLaw, StiffnessLaw
+    from anic.scenario.schema import SCHEMA
+
+    defaulted = {f.name for f in dataclasses.fields(ctrl.ANIC) if f.default is not dataclasses.MISSING}
+    assert defaulted == {"learn", "robust"}
+    for law in (RobustLaw, StiffnessLaw):
+        names = [f.name for f in dataclasses.fields(law)]
+        assert all(f.default is dataclasses.MISSING for f in dataclasses.fields(law)), law
+        assert all(f"controller.{n}" in SCHEMA for n in names), law
 
 
 def test_robust_terms_have_finite_gradients_at_zero():
@@ -435,18 +443,18 @@ def _press(p, K, F_e_x=None):
 def test_stiffness_estimate_learns_the_pressed_wall_and_holds_it_off_the_wall(params):
     """D25: K̂_e starts at controller.K_e_nominal, becomes F_e/p of the wall pressed (running means with
     τ_K = 50 ms) and is held while the tip is off the wall."""
-    assert float(params.tau_stiffness) == 0.05 and float(params.wall.K_e) == 2000.0
+    assert float(params.law.tau_stiffness) == 0.05 and float(params.wall.K_e) == 2000.0
     s = params.init(2)
     inputs, pen = _press(params, 800.0)
-    _, _, out = ctrl.step(params, s, *inputs, DT)
+    _, _, out = _step(params, s, *inputs)
     assert float(out["K_hat"][0]) == pytest.approx(2000.0)
     for _ in range(400):  # 8 τ_K
-        s, _, out = ctrl.step(params, s, *inputs, DT)
+        s, _, out = _step(params, s, *inputs)
     assert float(out["K_hat"][0]) == pytest.approx(800.0, rel=1e-6)
-    assert float(ctrl.stiffness_estimate(params, s)[0]) == pytest.approx(800.0, rel=1e-6)
+    assert float(params.law.estimate(params, s.law)[0]) == pytest.approx(800.0, rel=1e-6)
     X_r, dX_r, F_d, q, x2h, x3h, F_e = _free_inputs(params)
-    s2, _, _ = ctrl.step(params, s, X_r, dX_r, F_d, q, x2h, x3h, F_e, DT)  # off the wall: no force
-    assert float(s2.k_num[0]) == float(s.k_num[0]) and float(s2.k_den[0]) == float(s.k_den[0])
+    s2, _, _ = _step(params, s, X_r, dX_r, F_d, q, x2h, x3h, F_e)  # off the wall: no force
+    assert float(s2.law.k_num[0]) == float(s.law.k_num[0]) and float(s2.law.k_den[0]) == float(s.law.k_den[0])
 
 
 def test_stiffness_estimate_learns_only_while_pressing(params):
@@ -458,8 +466,8 @@ def test_stiffness_estimate_learns_only_while_pressing(params):
     s = _state(params, np.random.default_rng(17))  # running means of an earlier press
 
     def moved(p, F):
-        s2, _, _ = ctrl.step(p, s, X_r, dX_r, F_d, q, x2h, x3h, np.array([F, 0.0]), DT)
-        return float(s2.k_den[0]) != float(s.k_den[0]) or float(s2.k_num[0]) != float(s.k_num[0])
+        s2, _, _ = _step(p, s, X_r, dX_r, F_d, q, x2h, x3h, np.array([F, 0.0]))
+        return float(s2.law.k_den[0]) != float(s.law.k_den[0]) or float(s2.law.k_num[0]) != float(s.law.k_num[0])
 
     at_face = params.replace(wall=params.wall.replace(x_e=np.asarray(x)))  # p = 0 exactly
     beyond = params.replace(wall=params.wall.replace(x_e=np.asarray(x + 0.01)))  # p < 0
@@ -476,11 +484,11 @@ def test_contact_gain_scales_with_the_estimated_stiffness(params, K_hat):
     out = _check(params, s, inputs)
     dXh = jac(robot_dict(params.robot), inputs[3]) @ inputs[4]
     e_f = float(out["E_star"][0])
-    f_int = float(s.f_int[0]) + DT * e_f
+    f_int = float(s.law.f_int[0]) + DT * e_f
     K_est = float(out["K_hat"][0])
     assert K_est == pytest.approx(K_hat, rel=1e-4)  # the prior's weight is 1e-10 m² against p² = 1e-4 m²
     X = fk(robot_dict(params.robot), inputs[3])
-    corr = 0.005 + (DT / 0.005) * ((X[0] - float(s.X_prev[0])) / DT - dXh[0] - 0.005)  # τ_v = 5 ms
+    corr = 0.005 + (DT / 0.005) * ((X[0] - float(s.law.X_prev[0])) / DT - dXh[0] - 0.005)  # τ_v = 5 ms
     expect = float(s.blend[0]) * inputs[1][0] - (dXh[0] + corr) + 0.1 * min(2000.0 / K_est, 1.0) * (e_f + 20.0 * f_int)
     assert float(out["z1"][0]) == pytest.approx(expect, rel=1e-9)
 
@@ -496,7 +504,7 @@ def test_the_mode_follows_the_arm(params):
     assert behind[0] > float(np.asarray(params.wall.x_e))
     out_v, in_v = np.array([-0.2, 0.1]), np.array([0.2, 0.1])
     rng = np.random.default_rng(12)
-    for p, d25 in ((params, True), (params.replace(stiffness_adaptation=False), False)):
+    for p, d25 in ((params, True), (_printed(params), False)):
         flag = {} if d25 else {"stiffness": False}
 
         def mode(contact, X_r, dX_r, F_e=F_e, p=p, flag=flag):
@@ -512,46 +520,50 @@ def test_the_mode_follows_the_arm(params):
 
 def test_force_integral_starts_at_entry_and_accumulates_in_contact(params):
     """D25: ∫e_f restarts at 0 at each entry and sums e_f dt while in contact; free space clears it."""
-    assert float(params.force_integral) == 20.0
+    assert float(params.law.force_integral) == 20.0
     s = _state(params, np.random.default_rng(13), contact=(0.0, 0.0))
     inputs, _ = _press(params, 5000.0)
-    s, _, out = ctrl.step(params, s, *inputs, DT)  # entry: F_ref = F_e, e_f = 0
-    assert float(out["contact"][0]) == 1.0 and float(s.f_int[0]) == 0.0
+    s, _, out = _step(params, s, *inputs)  # entry: F_ref = F_e, e_f = 0
+    assert float(out["contact"][0]) == 1.0 and float(s.law.f_int[0]) == 0.0
     total = 0.0
     for _ in range(5):
-        s, _, out = ctrl.step(params, s, *inputs, DT)
+        s, _, out = _step(params, s, *inputs)
         total += DT * float(out["E_star"][0])
-    assert float(s.f_int[0]) == pytest.approx(total, rel=1e-12) and total != 0.0
-    s, _, _ = ctrl.step(params, s, *_free_inputs(params), DT)
-    assert float(s.f_int[0]) == 0.0
+    assert float(s.law.f_int[0]) == pytest.approx(total, rel=1e-12) and total != 0.0
+    s, _, _ = _step(params, s, *_free_inputs(params))
+    assert float(s.law.f_int[0]) == 0.0
 
 
 def test_contact_velocity_follows_the_measured_position_below_its_corner(params):
     """D25: in contact, along x, ẑ1 uses Jx̂2 + c with c' = ((x_k - x_(k-1))/dt - Jx̂2 - c)/τ_v,
     τ_v = 5 ms: an observer biased by 0.2 m/s on an arm moving at 1 cm/s gives ẑ1 the measured
     1 cm/s after a few τ_v (and 0 in free space, or with τ_v = 0, or without D25)."""
-    assert float(params.tau_velocity) == 0.005
+    assert float(params.law.tau_velocity) == 0.005
     rd = robot_dict(params.robot)
     X_r, dX_r, F_d, q, _, x3h, F_e = _contact_inputs(params)
     J = jac(rd, q)
     v_true = np.array([0.01, 0.0])
     x2h = np.linalg.solve(J, v_true + np.array([0.2, 0.0]))  # Jx̂2 = v + 0.2 m/s along x
     results = {}
-    for name, p in (("on", params), ("off", params.replace(tau_velocity=0.0)), ("no D25", params.replace(stiffness_adaptation=False))):
-        s = _state(p, np.random.default_rng(15), contact=(1.0, 0.0)).replace(v_corr=np.zeros(2), f_offset=np.zeros(2))
-        s = s.replace(X_prev=fk(rd, q) - v_true * DT)
+    off = params.replace(law=params.law.replace(tau_velocity=np.asarray(0.0)))
+    for name, p in (("on", params), ("off", off), ("no D25", _printed(params))):
+        d25 = name != "no D25"
+        s = _state(p, np.random.default_rng(15), contact=(1.0, 0.0)).replace(f_offset=np.zeros(2))
+        if d25:
+            s = s.replace(law=s.law.replace(v_corr=np.zeros(2), X_prev=fk(rd, q) - v_true * DT))
         qk = q.copy()
         for _ in range(40):  # 8 τ_v; the arm moves at v_true (q follows through J^-1)
-            s2, _, out = ctrl.step(p, s, X_r, np.zeros(2), F_d, qk, x2h, x3h, F_e, DT)
+            s2, _, out = _step(p, s, X_r, np.zeros(2), F_d, qk, x2h, x3h, F_e)
             X_now = fk(rd, qk)
             qk = qk + np.linalg.solve(jac(rd, qk), v_true) * DT
             s = s2
+        integral = float(p.law.force_integral) * float(s.law.f_int[0]) if d25 else 0.0
         results[name] = float(out["z1"][0]) - float(p.Lambda_contact[0]) * min(2000.0 / float(out["K_hat"][0]), 1.0) * (
-            float(out["E_star"][0]) + float(p.force_integral) * float(s.f_int[0])
+            float(out["E_star"][0]) + integral
         )
-        assert np.allclose(np.asarray(s.X_prev), X_now)
+        assert not d25 or np.allclose(np.asarray(s.law.X_prev), X_now)
     assert results["on"] == pytest.approx(-0.01, abs=2e-4)  # -ẋ seen as the measured 1 cm/s
     assert results["off"] == pytest.approx(-0.21, abs=2e-3) and results["no D25"] == pytest.approx(-0.21, abs=2e-3)
     s = _state(params, np.random.default_rng(16), contact=(0.0, 0.0))
-    s2, _, _ = ctrl.step(params, s, *_free_inputs(params), DT)
-    assert np.all(np.asarray(s2.v_corr) == 0.0)  # free space: no correction
+    s2, _, _ = _step(params, s, *_free_inputs(params))
+    assert np.all(np.asarray(s2.law.v_corr) == 0.0)  # free space: no correction

@@ -12,9 +12,13 @@ from _hand import fk, jac, mass, np_tree, robot_dict
 import anic
 from anic.control import contact_mode
 from anic.control import controller as ctrl
+from anic.control.blocks import ControlInputs
+from anic.control.laws import robust
 from anic.world.contact import Edged, HuntCrossley, KelvinVoigt, Tilted
 
 DT = 1e-3
+#: the fields of the ANIC's own state; the others belong to its contact law's (``state.law``)
+CORE = {"W1", "W2", "contact", "f_offset", "s_prev", "ds", "started", "x_offset", "blend"}
 
 
 @pytest.fixture(scope="module")
@@ -22,16 +26,32 @@ def params():
     return anic.build(anic.resolve("case1")).controller
 
 
+def _with(s, **kw):
+    """``s`` with fields replaced, each in the ANIC's state or in its contact law's."""
+    law = {k: v for k, v in kw.items() if k not in CORE}
+    return s.replace(law=s.law.replace(**law), **{k: v for k, v in kw.items() if k in CORE})
+
+
+def _step(p, s, X_r, dX_r, F_d, q, x2h, x3h, F_e):
+    return ctrl.step(p, s, ControlInputs(X_r=X_r, dX_r=dX_r, F_d=F_d, q=q, dq_hat=x2h, i_hat=x3h, F_e=F_e, dt=DT))
+
+
+def _flat(s):
+    d = np_tree(s)
+    return {**d, **d.pop("law")}
+
+
 def _contact_state(p, *, K=3000.0, B=40.0, I=4.0, x_s=1.31, F_s=0.5):
     """A state in contact along the normal for a while: running means of a wall K Δx + B v (Δx = 12 and 10 mm,
     v = 50 and -40 mm/s: two samples' spread, so that the fit is determined), a force integral I [N], the touch
     point x_s."""
-    s = ctrl.init(p, 2)
+    s = p.init(2)
     dx = np.array([0.012, 0.010])
     v = np.array([0.05, -0.04])
     dF = K * dx + B * v
     stats = np.array([np.mean(dx * dx), np.mean(dx * v), np.mean(v * v), np.mean(dx * dF), np.mean(v * dF)])
-    return s.replace(
+    return _with(
+        s,
         contact=np.array([1.0, 0.0]),
         started=np.array(1.0),
         f_int=np.array([I, 0.0]),
@@ -46,13 +66,13 @@ def _contact_state(p, *, K=3000.0, B=40.0, I=4.0, x_s=1.31, F_s=0.5):
 
 
 def test_the_wall_fit_recovers_stiffness_and_damping(params):
-    K, B = ctrl.wall_estimate(params, _contact_state(params, K=3000.0, B=40.0))
+    K, B = params.law.wall_estimate(params, _contact_state(params, K=3000.0, B=40.0).law)
     assert float(K) == pytest.approx(3000.0, rel=1e-4) and float(B) == pytest.approx(40.0, rel=1e-3)
     # without data the prior: the told stiffness, no damping; a falling secant is held at the floor
-    K0, B0 = ctrl.wall_estimate(params, ctrl.init(params, 2))
+    K0, B0 = params.law.wall_estimate(params, params.init(2).law)
     assert float(K0) == pytest.approx(2000.0) and float(B0) == 0.0
-    Kf, _ = ctrl.wall_estimate(params, _contact_state(params, K=-500.0, B=0.0))
-    assert float(Kf) == pytest.approx(ctrl.K_HAT_FLOOR * 2000.0)
+    Kf, _ = params.law.wall_estimate(params, _contact_state(params, K=-500.0, B=0.0).law)
+    assert float(Kf) == pytest.approx(robust.K_HAT_FLOOR * 2000.0)
 
 
 def _inputs(p, F_e_n=47.0):
@@ -65,7 +85,7 @@ def _inputs(p, F_e_n=47.0):
 
 def _hand_normal(p, s, X_r, dX_r, F_d, q, x2h, x3h, F_e):
     """ẑ1,n, K_n, the integral I and the fed force of D28 (contact held, not entered), from the equations."""
-    P, S = np_tree(p), np_tree(s)
+    P, S = {**np_tree(p), **np_tree(p.law)}, _flat(s)
     rd = robot_dict(p.robot)
     J = jac(rd, q)
     dXh = J @ x2h
@@ -77,20 +97,20 @@ def _hand_normal(p, s, X_r, dX_r, F_d, q, x2h, x3h, F_e):
     G, c, zeta, beta, kappa = P["force_gain"], P["force_feedthrough"], P["damping_ratio"], P["damping_credit"], P["integral_ratio"]
     g = 1.0 + G - c
     fp, pp, _, mF, mP = S["push_stats"]  # (D28g) the push feedthrough and the raised floor
-    g_hat = min(P["push_following"] * np.clip((fp - mF * mP) / (pp - mP * mP + ctrl.PUSH_PRIOR), 0.0, 1.0), ctrl.G_HAT_MAX)
+    g_hat = min(P["push_following"] * np.clip((fp - mF * mP) / (pp - mP * mP + robust.PUSH_PRIOR), 0.0, 1.0), robust.G_HAT_MAX)
     K_floor = min(P["K_contact"] * (1 + (g - 1) * g_hat) / (1 - g_hat), P["K_c1"][0])
     K_n = np.clip(2 * zeta * np.sqrt(g * K_w * m_n) - beta * g * B_w, K_floor, P["K_c1"][0])  # (D28b)
     F_ref = F_d[0] + S["f_offset"][0]
     F1, F2 = S["F_prev"]
     F_n = (F_e[0] + 2 * F1 + F2) / 4  # (D28f) the binomial mean of three samples
     e_f = F_ref - F_n
-    w = np.clip(F_e[0] / P["F_on"], 0.0, 1.0)  # the raw force: a loss is not delayed
+    w = np.clip(F_e[0] / P["contact_force_on"], 0.0, 1.0)  # the raw force: a loss is not delayed
     I = S["f_int"][0] + DT * kappa * K_n * g / m_n * w * e_f  # (D28c)
     v_ff = P["force_rate_ff"] * (F_d[0] - S["F_d_prev"]) / DT / K_w
     return dict(
         K_n=K_n,
         I=I,
-        z1=w * (v_ff - dXh[0] + (G * e_f + I) / K_n) + (1 - w) * (P["v_search"] - dXh[0]),  # (D28d)
+        z1=w * (v_ff - dXh[0] + (G * e_f + I) / K_n) + (1 - w) * (P["search_speed"] - dXh[0]),  # (D28d)
         fed=c * F_n + (1 - c) * F_ref,  # (D28e)
     )
 
@@ -111,16 +131,17 @@ def test_the_normal_channel_in_contact(params, F_e_n, F_prev, push):
     X_r, dX_r, F_d, q, x2h, x3h, F_e = _inputs(params, F_e_n)
     rd = robot_dict(params.robot)
     dXh = jac(rd, q) @ x2h
-    s = _contact_state(params).replace(
+    s = _with(
+        _contact_state(params),
         X_prev=fk(rd, q) - DT * dXh,  # the finite difference equals Jx̂2: no velocity correction
         F_prev=np.array(F_prev),
         push_stats=np.array([push[0], push[1], 0.0, 0.0, 0.0]),  # cov(δF, δP) = push[0], var δP = push[1]
     )
     h = _hand_normal(params, s, X_r, dX_r, F_d, q, x2h, x3h, F_e)
-    new, u, out = ctrl.step(params, s, X_r, dX_r, F_d, q, x2h, x3h, F_e, DT)
+    new, u, out = _step(params, s, X_r, dX_r, F_d, q, x2h, x3h, F_e)
     assert float(out["contact"][0]) == 1.0  # held: lost only after t_lost below F_off
     np.testing.assert_allclose(float(out["z1"][0]), h["z1"], rtol=1e-9, atol=1e-12)
-    np.testing.assert_allclose(float(np.asarray(new.f_int)[0]), h["I"], rtol=1e-12)
+    np.testing.assert_allclose(float(np.asarray(new.law.f_int)[0]), h["I"], rtol=1e-12)
     assert float(out["u_c1"][0]) == 0.0
     P = np_tree(params)
     J = jac(rd, q)
@@ -140,10 +161,10 @@ def test_the_integral_is_bumpless_under_the_schedule(params):
     dXh = jac(rd, q) @ x2h
     outs = []
     for K in (500.0, 50000.0):
-        s = _contact_state(params, K=K, I=4.0).replace(X_prev=fk(rd, q) - DT * dXh, F_prev=np.array([F_e[0], F_e[0]]))
+        s = _with(_contact_state(params, K=K, I=4.0), X_prev=fk(rd, q) - DT * dXh, F_prev=np.array([F_e[0], F_e[0]]))
         outs.append(_hand_normal(params, s, X_r, dX_r, F_d, q, x2h, x3h, F_e))
-        new, _, _ = ctrl.step(params, s, X_r, dX_r, F_d, q, x2h, x3h, F_e, DT)
-        assert float(np.asarray(new.f_int)[0]) == pytest.approx(outs[-1]["I"], rel=1e-12)
+        new, _, _ = _step(params, s, X_r, dX_r, F_d, q, x2h, x3h, F_e)
+        assert float(np.asarray(new.law.f_int)[0]) == pytest.approx(outs[-1]["I"], rel=1e-12)
     assert outs[0]["K_n"] < 0.2 * outs[1]["K_n"]
     assert abs(outs[0]["I"] - outs[1]["I"]) < 0.01  # the same held force, up to one sample's increment
 
@@ -151,13 +172,13 @@ def test_the_integral_is_bumpless_under_the_schedule(params):
 def test_the_force_mean_has_no_gain_at_nyquist_and_restarts_at_an_entry(params):
     """D28f: (F_k + 2 F_(k-1) + F_(k-2))/4 of a sample-to-sample alternation is its mean; at an entry (and the first
     sample) the history restarts at the entry's force, so that e_f = F_ref - F̄ starts at 0 as the offset makes it."""
-    s = _contact_state(params).replace(F_prev=np.array([40.0, 60.0]))
-    mean, hist = ctrl.force_mean(params, s, np.array([60.0, 0.0]), np.zeros(2))
+    s = _with(_contact_state(params), F_prev=np.array([40.0, 60.0]))
+    mean, hist = params.law.force_mean(s, s.law, np.array([60.0, 0.0]), np.zeros(2))
     assert float(mean) == pytest.approx(50.0) and np.asarray(hist).tolist() == [60.0, 40.0]
-    mean, hist = ctrl.force_mean(params, s, np.array([173.0, 0.0]), np.array([1.0, 0.0]))
+    mean, hist = params.law.force_mean(s, s.law, np.array([173.0, 0.0]), np.array([1.0, 0.0]))
     assert float(mean) == pytest.approx(173.0) and np.asarray(hist).tolist() == [173.0, 173.0]
     for taps, want in ((1, 60.0), (2, 50.0)):
-        m, _ = ctrl.force_mean(params.replace(force_taps=np.asarray(float(taps))), s, np.array([60.0, 0.0]), np.zeros(2))
+        m, _ = params.law.replace(force_taps=np.asarray(float(taps))).force_mean(s, s.law, np.array([60.0, 0.0]), np.zeros(2))
         assert float(m) == pytest.approx(want)
 
 
@@ -166,28 +187,29 @@ def test_the_push_feedthrough_estimate(params, d):
     """D28g: ĝ = cov(δF_k, δP_(k-1)) / var(δP) recovers d where the force follows the push within a sample
     (F_k = d P_(k-1) + a spring's slow force), and a common ramp of force and push (an entry's) reads as 0."""
     rng = np.random.default_rng(3)
-    s = _contact_state(params).replace(push_stats=np.zeros(5), F_prev=np.array([50.0, 50.0]), s_prev=np.array([50.0, 0.0]))
+    s = _with(_contact_state(params), push_stats=np.zeros(5), F_prev=np.array([50.0, 50.0]), s_prev=np.array([50.0, 0.0]))
     F_prev, P_prev = 50.0, 50.0
     for k in range(2000):
         P = 50.0 + 0.01 * k + rng.standard_normal()  # the push: a ramp and a sample-to-sample spread
         F = d * P_prev + (1 - d) * (50.0 + 0.01 * k)  # the force one sample later
-        s = s.replace(
-            push_stats=ctrl._push_stats_update(params, s, np.array([F, 0.0]), np.array([True, False]), np.zeros(2), DT),
+        s = _with(
+            s,
+            push_stats=params.law.push_stats(s, s.law, np.array([F, 0.0]), np.array([True, False]), np.zeros(2), DT),
             F_prev=np.array([F, F_prev]),
             s_prev=np.array([P, 0.0]),
         )
         F_prev, P_prev = F, P
-    assert float(ctrl.push_feedthrough(params, s)) == pytest.approx(d, abs=0.05)
+    assert float(params.law.push_feedthrough(s.law)) == pytest.approx(d, abs=0.05)
 
 
-def test_the_old_loop_is_the_05_scheme(params):
-    """With both fixes off the normal channel is Eq. (44) with D25's Λ scaling (the 0.5 scheme): K_c1 on the
-    normal and the robust term along it."""
-    X_r, dX_r, F_d, q, x2h, x3h, F_e = _inputs(params)
-    old = params.replace(robust_force_loop=False, force_mode_rule=False)
-    s = _contact_state(old)
-    _, _, out = ctrl.step(old, s, X_r, dX_r, F_d, q, x2h, x3h, F_e, DT)
-    assert float(out["u_c1"][0]) != 0.0
+def test_the_stiffness_law_is_the_05_scheme():
+    """With the 0.5 release's law the normal channel is Eq. (44) with D25's Λ scaling: K_c1 on the normal and the
+    robust term along it (the robust law has none there, test_the_normal_channel_in_contact)."""
+    old = anic.build(anic.resolve("case1", {"controller.force_law": "stiffness"})).controller
+    X_r, dX_r, F_d, q, x2h, x3h, F_e = _inputs(old)
+    s = old.init(2).replace(contact=np.array([1.0, 0.0]), started=np.array(1.0))
+    _, _, out = _step(old, s, X_r, dX_r, F_d, q, x2h, x3h, F_e)
+    assert float(out["contact"][0]) == 1.0 and float(out["u_c1"][0]) != 0.0
 
 
 # --------------------------------------------------------------------------- D29: the measured mode rule
@@ -229,27 +251,33 @@ def test_a_loss_caps_the_normal_reference_where_the_arm_is(params):
     """After a lost exit the normal reference is min(x_r, x_cap), the cap moving in at v_search, then dropped."""
     X_r, dX_r, F_d, q, x2h, x3h, _ = _inputs(params)
     X = fk(robot_dict(params.robot), q)
-    s = ctrl.init(params, 2).replace(
-        contact=np.array([1.0, 0.0]), started=np.array(1.0), low_time=np.array(0.2), X_prev=X, x_s=np.array(X[0]), F_s=np.array(0.0)
+    s = _with(
+        params.init(2),
+        contact=np.array([1.0, 0.0]),
+        started=np.array(1.0),
+        low_time=np.array(0.2),
+        X_prev=X,
+        x_s=np.array(X[0]),
+        F_s=np.array(0.0),
     )
     X_far = np.array([X[0] + 0.2, X[1]])  # the reference 20 cm past the arm: the wall ended
-    s, _, out = ctrl.step(params, s, X_far, dX_r, F_d, q, x2h, x3h, np.zeros(2), DT)
-    assert float(out["contact"][0]) == 0.0 and float(s.x_cap) == pytest.approx(X[0])
-    s, _, out = ctrl.step(params, s, X_far, dX_r, F_d, q, x2h, x3h, np.zeros(2), DT)
-    assert float(s.x_cap) == pytest.approx(X[0] + 0.05 * DT)
+    s, _, out = _step(params, s, X_far, dX_r, F_d, q, x2h, x3h, np.zeros(2))
+    assert float(out["contact"][0]) == 0.0 and float(s.law.x_cap) == pytest.approx(X[0])
+    s, _, out = _step(params, s, X_far, dX_r, F_d, q, x2h, x3h, np.zeros(2))
+    assert float(s.law.x_cap) == pytest.approx(X[0] + 0.05 * DT)
     assert abs(float(out["E_star"][0])) < 1e-3  # the position error the loop sees is the capped one, not the 20 cm
-    s, _, out = ctrl.step(params, s, np.array([X[0] - 0.01, X[1]]), dX_r, F_d, q, x2h, x3h, np.zeros(2), DT)
-    assert float(s.x_cap) == ctrl.NO_CAP  # the reference came back behind the cap
+    s, _, out = _step(params, s, np.array([X[0] - 0.01, X[1]]), dX_r, F_d, q, x2h, x3h, np.zeros(2))
+    assert float(s.law.x_cap) == robust.NO_CAP  # the reference came back behind the cap
 
 
 def test_the_touch_point_is_where_the_force_last_was_below_F_off(params):
     X_r, dX_r, F_d, q, x2h, x3h, _ = _inputs(params)
     X = fk(robot_dict(params.robot), q)
-    s = ctrl.init(params, 2)
-    s, _, _ = ctrl.step(params, s, X_r, dX_r, F_d, q, x2h, x3h, np.array([0.4, 0.0]), DT)
-    assert float(s.x_s) == pytest.approx(X[0]) and float(s.F_s) == pytest.approx(0.4)
-    s2, _, _ = ctrl.step(params, s.replace(x_s=np.array(1.0)), X_r, dX_r, F_d, q, x2h, x3h, np.array([30.0, 0.0]), DT)
-    assert float(s2.x_s) == 1.0  # held while pressing
+    s = params.init(2)
+    s, _, _ = _step(params, s, X_r, dX_r, F_d, q, x2h, x3h, np.array([0.4, 0.0]))
+    assert float(s.law.x_s) == pytest.approx(X[0]) and float(s.law.F_s) == pytest.approx(0.4)
+    s2, _, _ = _step(params, _with(s, x_s=np.array(1.0)), X_r, dX_r, F_d, q, x2h, x3h, np.array([30.0, 0.0]))
+    assert float(s2.law.x_s) == 1.0  # held while pressing
 
 
 # --------------------------------------------------------------------------- the contact models of issue 19

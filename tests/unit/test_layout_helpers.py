@@ -9,7 +9,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from anic.control.controller import one_kernel
+from anic._pytree import one_kernel
 from anic.world.contact.base import normal_and_friction, surface_friction, tangential_axes
 from anic.world.robots.base import matvec, rmatvec
 

@@ -8,7 +8,7 @@ file and register it here (or from your own code)::
 
     CONTROLLERS.register(ControllerEntry(
         name="my_pd", doc="a joint PD", observer="hgo", measured_current=True,
-        reads=("my_pd.",), fields={"my_pd.gain": Field(50.0, "V/rad", "the PD gain", _pos)},
+        reads=("my_pd.",), fields={"my_pd.gain": Field(50.0, "V/rad", "the PD gain", positive)},
         make=lambda nom, keys: MyPD(nom.robot, keys["my_pd.gain"])))
 
 after which ``controller.kind = "my_pd"`` works in ``run``, ``compare``, ``montecarlo`` and ``tune``
@@ -17,52 +17,205 @@ after which ``controller.kind = "my_pd"`` works in ``run``, ``compare``, ``monte
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
 import jax.numpy as jnp
 
 from ..control.baselines import ForcePI, HighGainObserver, HybridPI, ImpedanceCT
 from ..control.controller import ANIC
+from ..control.laws import PrintedLaw, RobustLaw, StiffnessLaw
 from ..control.observer import NAO
 from ..errors import ConfigError
 from ..world.contact import Edged, Environment, HuntCrossley, KelvinVoigt, Tilted
 from .parts import Nominal, arr, layer, rbf, wall_rotation
-from .registry import CONTROLLERS, ENVIRONMENTS, OBSERVERS, ControllerEntry, EnvironmentEntry, Keys, ObserverEntry
-from .schema import FIXES, Field, _pos
+from .registry import (
+    CONTROLLERS,
+    ENVIRONMENTS,
+    FORCE_LAWS,
+    OBSERVERS,
+    ControllerEntry,
+    EnvironmentEntry,
+    ForceLawEntry,
+    Keys,
+    ObserverEntry,
+)
+from .schema import FIXES, Field, nonnegative, per_axis, per_joint, positive
 
 __all__ = ["controller", "environment", "free_pole", "observer"]
 
 
 # --------------------------------------------------------------------------- the NAO and the ANIC (the paper)
 
-_ANIC_KEYS = (
-    "Lambda_free",
-    "Lambda_contact",
-    "K_c1",
-    "K_c2",
-    "rho_c1",
-    "rho_c2",
-    "k_W1",
-    "k_W2",
-    "delta_W1",
-    "delta_W2",
-    "tau_force",
-    "tau_phi",
-    "tau_switch",
-    "tau_stiffness",
-    "force_integral",
-    "tau_velocity",
-    "force_gain",
-    "force_feedthrough",
-    "damping_ratio",
-    "damping_credit",
-    "K_contact",
-    "integral_ratio",
-    "contact_integral",
-    "force_rate_ff",
-    "tau_force_ramp",
-    "force_taps",
-    "push_following",
+
+def from_keys(cls: type, keys: Keys, **given: Any) -> Any:
+    """``cls(**given, **params)``: every other field of the block class ``cls`` from the scenario key
+    ``controller.<field name>`` (a block's field takes its key's last segment as its name; the default
+    lives in the key's :class:`~anic.scenario.schema.Field` only)."""
+    params = {f.name: arr(keys[k]) for f in dataclasses.fields(cls) if f.name not in given and (k := f"controller.{f.name}") in keys}
+    return cls(**given, **params)
+
+
+#: The ANIC's own keys (what every controller is told, controller.kind, design and *_nominal, stays in the schema)
+_ANIC_FIELDS = {
+    "controller.force_law": Field(
+        "robust",
+        "-",
+        "the ANIC's contact law, its normal-force channel (anic.scenario.registry.FORCE_LAWS, docs/architecture.md): robust "
+        "(D28/D29: a bounded force gain, a damping scheduled on a wall fit, the mode from the measured force), stiffness "
+        "(D25, the 0.5 release: Lambda_x scaled by a stiffness estimate, a force integral) or printed (Eq. 44 with the mode of D13)",
+        None,
+        FORCE_LAWS.names,
+    ),
+    "controller.Lambda_free": per_axis([10.0, 10.0], "1/s", "Lambda in free space (Eq. 42, Step 3)", positive),
+    "controller.Lambda_contact": per_axis(
+        [0.1, 10.0],
+        "m/(N s) on x, 1/s on y",
+        "Lambda in contact (Eq. 42, Step 3); the stiffness law scales Lambda_x by K_e_nominal / K_e_hat (D25), the robust law "
+        "keeps it along the wall only",
+        positive,
+    ),
+    "controller.K_c1": per_axis([500.0, 500.0], "N s/m", "K_c1 in the virtual control alpha (Eq. 50)", positive),
+    "controller.K_c2": per_joint([15.0, 15.0], "V/A", "K_c2 in the voltage law (Eq. 64)", positive),
+    "controller.rho_c1": Field(20.0, "N", "robust gain rho_c1 (Eq. 55)", nonnegative),
+    "controller.rho_c2": Field(20.0, "V", "robust gain rho_c2 (Eq. 70)", nonnegative),
+    "controller.layer_gain1": Field(
+        400.0,
+        "N s/m",
+        "gain of u_c1 inside its boundary layer, rho_c1/eps1 (fixes.boundary_layer, D8): eps1 = rho_c1 / layer_gain1",
+        positive,
+    ),
+    "controller.layer_gain2": Field(
+        20.0, "V/A", "gain of u_c2 inside its boundary layer, rho_c2/eps2 (fixes.boundary_layer, D8): eps2 = rho_c2 / layer_gain2", positive
+    ),
+    "controller.k_W1": Field(0.2, "-", "learning rate of W1 (Eq. 56, Table 1)", nonnegative),
+    "controller.k_W2": Field(0.15, "-", "learning rate of W2 (Eq. 71, Table 1)", nonnegative),
+    "controller.delta_W1": Field(0.01, "-", "leakage delta_W1 (Eq. 56; not given in the paper)", nonnegative),
+    "controller.delta_W2": Field(0.01, "-", "leakage delta_W2 (Eq. 71; not given in the paper)", nonnegative),
+    "controller.tau_force": Field(
+        0.05, "s", "decay time of the force-reference offset after contact entry (fixes.force_ramp; the robust law has its own)", positive
+    ),
+    "controller.tau_phi": Field(0.01, "s", "filter time constant of the derivative inside phi_alpha (Eq. 62)", positive),
+    "controller.tau_switch": Field(
+        0.02, "s", "fade time of the reference velocity and the exit position error at a mode switch (fixes.bumpless_switch, D24)", positive
+    ),
+    "controller.tau_stiffness": Field(
+        0.05,
+        "s",
+        "the stiffness and robust laws: averaging time of the wall-stiffness estimate (D25) and of the touch-point wall fit (D28)",
+        positive,
+    ),
+    "controller.tau_velocity": Field(
+        0.005,
+        "s",
+        "the stiffness and robust laws: in contact along the wall normal, the velocity in z1 is J x_hat2 corrected toward the finite "
+        "difference of the measured position, low-passed with this time constant (0 = off; D25)",
+        nonnegative,
+    ),
+}
+
+_STIFFNESS_FIELDS = {
+    "controller.force_integral": Field(
+        20.0,
+        "1/s",
+        "the stiffness law: integral gain of the force error in contact, z1_x = -x_dot + Lambda_x (e_f + k_I int e_f) (D25)",
+        nonnegative,
+    ),
+}
+
+_in_unit = lambda v: None if 0.0 <= v <= 1.0 else "must be in [0, 1]"
+_ROBUST_FIELDS = {
+    "controller.force_gain": Field(
+        1.8,
+        "N/N",
+        "the robust law: G, the proportional force gain along the normal; P_f = G - force_feedthrough is the net one (D28)",
+        nonnegative,
+    ),
+    "controller.force_feedthrough": Field(
+        1.0,
+        "-",
+        "the robust law: share c of the measured normal force fed forward in alpha (1 - c: of F_ref; the paper's 1, Eq. 50)",
+        _in_unit,
+    ),
+    "controller.damping_ratio": Field(
+        0.45,
+        "-",
+        "the robust law: damping ratio of the arm-on-wall mode, K_n = clip(2 zeta sqrt((1 + P_f) K_e_hat m_n) - beta (1 + P_f) B_e_hat, "
+        "K_contact, K_c1) (D28b); 0: K_n = K_contact",
+        nonnegative,
+    ),
+    "controller.damping_credit": Field(
+        0.5, "-", "the robust law: share beta of the wall's own estimated damping credited against K_n (D28b)", nonnegative
+    ),
+    "controller.K_contact": Field(10.0, "N s/m", "the robust law: the lower bound of K_n, the normal damping in contact (D28b)", positive),
+    "controller.integral_ratio": Field(
+        0.3,
+        "-",
+        "the robust law: the force integral's gain as this share of its Routh bound, G k_f = kappa K_n (1 + P_f) / m_n (D28c); "
+        "0: k_f = contact_integral",
+        nonnegative,
+    ),
+    "controller.contact_integral": Field(10.0, "1/s", "the robust law: k_f when controller.integral_ratio = 0", nonnegative),
+    "controller.force_rate_ff": Field(
+        1.0, "-", "the robust law: share of dF_d/dt / K_e_hat fed forward as the normal reference velocity in contact (D28d)", nonnegative
+    ),
+    "controller.tau_force_ramp": Field(
+        0.1, "s", "the robust law: decay time of the force-reference offset after an entry (controller.tau_force otherwise)", positive
+    ),
+    "controller.force_taps": Field(
+        3,
+        "samples",
+        "the robust law: the normal force loop reads the binomial mean of the latest 1, 2 or 3 measured normal forces (1: F_e; "
+        "2: (F_k + F_k-1)/2; 3: (F_k + 2 F_k-1 + F_k-2)/4): from 2 no gain at the Nyquist frequency (D28f)",
+        lambda v: None if v in (1, 2, 3) else "must be 1, 2 or 3",
+    ),
+    "controller.push_following": Field(
+        1.0,
+        "-",
+        "the robust law: share of the estimated push feedthrough g_hat (the share of a push step the measured force shows one sample "
+        "later) that raises the normal damping, K_n = min(K_sched (1 + P_f g)/(1 - g), K_c1) (D28g); 0: off",
+        _in_unit,
+    ),
+    "controller.contact_force_on": Field(
+        5.0, "N", "the robust law and force_pi: contact is entered at a measured normal force >= this (D29)", positive
+    ),
+    "controller.contact_force_off": Field(
+        1.0, "N", "the robust law and force_pi: contact is lost when the measured normal force stays below this ... (D29)", nonnegative
+    ),
+    "controller.contact_lost_time": Field(0.1, "s", "the robust law and force_pi: ... for this long (D29)", nonnegative),
+    "controller.search_speed": Field(
+        0.05,
+        "m/s",
+        "the robust law: speed of the guarded approach while the force is lost, and of the normal reference's cap after a loss (D29)",
+        nonnegative,
+    ),
+}
+
+FORCE_LAWS.register(
+    ForceLawEntry(
+        name="robust",
+        doc="the robust contact law (D28, D29; the default)",
+        make=lambda keys: from_keys(RobustLaw, keys),
+        reads=(*_ROBUST_FIELDS, "controller.tau_stiffness", "controller.tau_velocity"),
+        fields=_ROBUST_FIELDS,
+    )
+)
+FORCE_LAWS.register(
+    ForceLawEntry(
+        name="stiffness",
+        doc="the 0.5 release's contact law: Lambda_x scaled by a stiffness estimate, a force integral, the mode following the arm (D25)",
+        make=lambda keys: from_keys(StiffnessLaw, keys),
+        reads=(*_STIFFNESS_FIELDS, "controller.tau_stiffness", "controller.tau_velocity"),
+        fields=_STIFFNESS_FIELDS,
+    )
+)
+FORCE_LAWS.register(
+    ForceLawEntry(
+        name="printed",
+        doc="Eq. (44)'s contact law as printed, with the mode latched on the told wall (D13)",
+        make=lambda keys: PrintedLaw(),
+        reads=(),
+    )
 )
 
 
@@ -78,30 +231,23 @@ def _anic(nom: Nominal, keys: Keys, *, controller_learn: bool = True, robust: bo
             f"the printed coupling term J⁻ᵀ ẑ1 (Eq. 64, D5) needs a square Jacobian; this arm has {n} joints for {d} task "
             "coordinates (a redundant arm, D30): keep fixes.coupling_term = true",
         )
-    c = "controller"
-    return ANIC(
+    law = FORCE_LAWS[keys["controller.force_law"]]
+    return from_keys(
+        ANIC,
+        keys,
         robot=nom.robot,
         K_T=nom.motor.K_T,
-        **{k: arr(keys[f"{c}.{k}"]) for k in _ANIC_KEYS},
         eps1=arr(layer(keys["controller.rho_c1"], keys["controller.layer_gain1"])),
         eps2=arr(layer(keys["controller.rho_c2"], keys["controller.layer_gain2"])),
         net1=rbf(keys, 3 * d),
         net2=rbf(keys, 3 * n + 3 * d),
         wall=nom.wall,
+        law=law.make(keys.view(law.reads, f"contact law {law.name!r}")),
         posture=nom.posture,
-        F_on=arr(keys["controller.contact_force_on"]),
-        F_off=arr(keys["controller.contact_force_off"]),
-        t_lost=arr(keys["controller.contact_lost_time"]),
-        v_search=arr(keys["controller.search_speed"]),
-        w2_sign=_fix(keys, "w2_sign"),
-        coupling_term=_fix(keys, "coupling_term"),
-        ref_velocity_contact=_fix(keys, "ref_velocity_contact"),
-        force_ramp=_fix(keys, "force_ramp"),
-        boundary_layer=_fix(keys, "boundary_layer"),
-        bumpless_switch=_fix(keys, "bumpless_switch"),
-        stiffness_adaptation=_fix(keys, "stiffness_adaptation"),
-        robust_force_loop=_fix(keys, "robust_force_loop"),
-        force_mode_rule=_fix(keys, "force_mode_rule"),
+        **{
+            k: _fix(keys, k)
+            for k in ("w2_sign", "coupling_term", "ref_velocity_contact", "force_ramp", "boundary_layer", "bumpless_switch")
+        },
         learn=controller_learn,
         robust=robust,
     )
@@ -123,7 +269,7 @@ def _nao(nom: Nominal, keys: Keys, *, observer_learn: bool = True) -> NAO:
     )
 
 
-_ANIC_READS = ("controller.", "networks.", *(f"fixes.{k}" for k in FIXES if not k.startswith("observer_")))
+_ANIC_READS = (*_ANIC_FIELDS, "networks.", *(f"fixes.{k}" for k in FIXES if not k.startswith("observer_")))
 _NAO_READS = ("observer.", "networks.", "fixes.observer_gains", "fixes.observer_motor_model", "fixes.observer_update_law")
 
 #: default search space of the ANIC's gains (``anic tune``, docs/tuning.md)
@@ -149,7 +295,13 @@ _BASELINE_TUNE = ("baselines.pole=[2, 60]", "baselines.force_pole=[3, 60]", "bas
 OBSERVERS.register(ObserverEntry(name="nao", doc="the neuro-adaptive observer (Eqs. 25-34)", make=_nao, reads=_NAO_READS, tune=_NAO_TUNE))
 CONTROLLERS.register(
     ControllerEntry(
-        name="anic", doc="corrected NAO + ANIC (default)", make=_anic, reads=_ANIC_READS, observer="nao", tune=_ANIC_TUNE + _NAO_TUNE
+        name="anic",
+        doc="corrected NAO + ANIC (default)",
+        make=_anic,
+        reads=_ANIC_READS,
+        observer="nao",
+        tune=_ANIC_TUNE + _NAO_TUNE,
+        fields=_ANIC_FIELDS,
     )
 )
 
@@ -307,7 +459,7 @@ ENVIRONMENTS.register(
                 1.5,
                 "-",
                 "hunt_crossley: the exponent n of F = K_e p^n + B_e p^n p_dot (1.5: Hertz); K_e in N/m^n, B_e in N s/m^(n+1)",
-                _pos,
+                positive,
             )
         },
     )

@@ -1,7 +1,8 @@
 """One registry per kind of block: the names a scenario may choose, and how each is built.
 
 ``controller.kind`` picks an entry of :data:`CONTROLLERS`, which names its observer (an entry of
-:data:`OBSERVERS`); ``environment.model`` picks an entry of :data:`ENVIRONMENTS`. Everything that
+:data:`OBSERVERS`); ``controller.force_law`` picks the ANIC's contact law from :data:`FORCE_LAWS`;
+``environment.model`` picks an entry of :data:`ENVIRONMENTS`. Everything that
 lists them — the schema's choices, ``anic tune --controller``, the entries of ``anic compare``,
 the default search space of ``anic tune`` — reads these registries, so a block registered once is
 known everywhere (the model is Gymnasium's ``registration.py``: ``register``, a lookup with a
@@ -24,7 +25,18 @@ from typing import Any, Generic, TypeVar
 
 from ..errors import ConfigError
 
-__all__ = ["CONTROLLERS", "ENVIRONMENTS", "OBSERVERS", "ControllerEntry", "EnvironmentEntry", "Keys", "ObserverEntry", "Registry"]
+__all__ = [
+    "CONTROLLERS",
+    "ENVIRONMENTS",
+    "FORCE_LAWS",
+    "OBSERVERS",
+    "ControllerEntry",
+    "EnvironmentEntry",
+    "ForceLawEntry",
+    "Keys",
+    "ObserverEntry",
+    "Registry",
+]
 
 
 class Keys(Mapping[str, Any]):
@@ -45,6 +57,11 @@ class Keys(Mapping[str, Any]):
                 f"({', '.join(self._reads)}); add it there if the block may know it"
             )
         return self._cfg[key]
+
+    def view(self, reads: tuple[str, ...], owner: str) -> Keys:
+        """The same scenario as a sub-block sees it (the ANIC's contact law): only the keys *its*
+        registration declares."""
+        return Keys(self._cfg, reads, owner)
 
     def __iter__(self) -> Iterator[str]:
         return (k for k in self._cfg if self.allows(k))
@@ -97,7 +114,19 @@ class EnvironmentEntry:
     fields: Mapping[str, Any] = field(default_factory=dict)
 
 
-E = TypeVar("E", ControllerEntry, ObserverEntry, EnvironmentEntry)
+@dataclass(frozen=True)
+class ForceLawEntry:
+    """A contact law of the ANIC (:class:`anic.control.controller.ContactLaw`): ``make(keys) -> law block``.
+    ``doc`` is the line ``anic compare`` prints for its entry ``law_<name>``."""
+
+    name: str
+    doc: str
+    make: Callable[..., Any]
+    reads: tuple[str, ...]
+    fields: Mapping[str, Any] = field(default_factory=dict)
+
+
+E = TypeVar("E", ControllerEntry, ObserverEntry, EnvironmentEntry, ForceLawEntry)
 
 
 class Registry(Generic[E]):
@@ -166,5 +195,7 @@ class Registry(Generic[E]):
 CONTROLLERS: Registry[ControllerEntry] = Registry("controller", "controller.kind")
 #: observer name -> :class:`ObserverEntry` (a controller entry names its observer)
 OBSERVERS: Registry[ObserverEntry] = Registry("observer", "controller.kind")
+#: ``controller.force_law`` -> :class:`ForceLawEntry` (the ANIC's normal-force channel)
+FORCE_LAWS: Registry[ForceLawEntry] = Registry("contact law", "controller.force_law")
 #: ``environment.model`` -> :class:`EnvironmentEntry`
 ENVIRONMENTS: Registry[EnvironmentEntry] = Registry("environment model", "environment.model")

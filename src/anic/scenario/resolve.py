@@ -25,11 +25,21 @@ from .blocks import environment
 from .design import DESIGNED, design
 from .parts import read_csv
 from .registry import CONTROLLERS, OBSERVERS
-from .schema import FIXES, PATH_KEYS, PRESETS, SCHEMA, TABLE1_OBSERVER, TWO_LINK_KEYS, Each, coerce, expand, unknown
+from .schema import FIXES, PATH_KEYS, PRESETS, SCHEMA, TWO_LINK_KEYS, Each, coerce, expand, unknown
 from .specs import parse_dimension, parse_spec, parse_weights
 from .validate import check_scenario
 
-__all__ = ["NOMINAL_WALL", "apply_overrides", "load_scenario", "parse_override", "resolve", "to_toml", "variant_overrides"]
+__all__ = [
+    "NOMINAL_WALL",
+    "TABLE1_OBSERVER",
+    "VARIANTS",
+    "apply_overrides",
+    "load_scenario",
+    "parse_override",
+    "resolve",
+    "to_toml",
+    "variant_overrides",
+]
 
 #: What the controllers are told of the wall, when the scenario does not set it: the wall as written
 #: (a Monte Carlo draw of the actual keys does not move it), its stiffness the contact model's tangent
@@ -47,13 +57,27 @@ def _nominal_wall(cfg: dict[str, Any], written: set[str]) -> None:
         cfg["controller.K_e_nominal"] = float(environment(cfg, turned=False).stiffness_at(F))  # (the normals are checked later)
 
 
+#: Table 1's observer network settings (raw inputs, k_Wo = 0.2; the default before D23), kept by
+#: ``--variant as_printed`` and the compare entry ``anic_table1_rate``.
+TABLE1_OBSERVER: dict[str, Any] = {"observer.inputs": "raw", "observer.k_W": 0.2}
+
+#: The named variants of ``--variant``: overrides on top of the scenario. ``corrected`` is today's default
+#: scheme; ``as_printed`` every equation as printed with Table 1's observer settings; ``0.5`` the 0.5 release's
+#: contact law (D25), which D28/D29 replaced; ``0.2`` the 0.2 release's settings (the printed contact law, no
+#: bumpless switches, Table 1's observer network), whose findings are kept as tests.
+VARIANTS: dict[str, dict[str, Any]] = {
+    "corrected": {**{f"fixes.{k}": True for k in FIXES}, "controller.force_law": "robust"},
+    "as_printed": {**{f"fixes.{k}": False for k in FIXES}, "controller.force_law": "printed", **TABLE1_OBSERVER},
+    "0.5": {"controller.force_law": "stiffness"},
+    "0.2": {**TABLE1_OBSERVER, "controller.force_law": "printed", "fixes.bumpless_switch": False},
+}
+
+
 def variant_overrides(variant: str) -> dict[str, Any]:
-    """Overrides that select a variant: ``corrected`` (all fixes on) or ``as_printed``."""
-    if variant == "corrected":
-        return {f"fixes.{k}": True for k in FIXES}
-    if variant == "as_printed":  # every equation as printed, and Table 1's observer network settings (D23)
-        return {**{f"fixes.{k}": False for k in FIXES}, **TABLE1_OBSERVER}
-    raise ConfigError("variant", f"unknown variant {variant!r}; expected 'corrected' or 'as_printed'")
+    """The overrides of a named variant (:data:`VARIANTS`)."""
+    if variant not in VARIANTS:
+        raise ConfigError("variant", f"unknown variant {variant!r}; expected one of {', '.join(map(repr, VARIANTS))}")
+    return dict(VARIANTS[variant])
 
 
 def _flatten(d: dict, prefix: str = "") -> dict[str, Any]:

@@ -17,22 +17,23 @@ from dataclasses import dataclass
 from typing import Any
 
 from ..errors import ConfigError
-from .registry import CONTROLLERS, ENVIRONMENTS, OBSERVERS, ControllerEntry, EnvironmentEntry, ObserverEntry
+from .registry import CONTROLLERS, ENVIRONMENTS, FORCE_LAWS, OBSERVERS, ControllerEntry, EnvironmentEntry, ForceLawEntry, ObserverEntry
 
 __all__ = [
     "FIXES",
     "PRESETS",
-    "RELEASE_02",
-    "RELEASE_05",
     "RENAMED",
     "SCHEMA",
-    "TABLE1_OBSERVER",
     "TWO_LINK_KEYS",
     "PATH_KEYS",
     "Each",
     "Field",
     "coerce",
     "expand",
+    "nonnegative",
+    "per_axis",
+    "per_joint",
+    "positive",
     "unknown",
     "variant_name",
 ]
@@ -61,12 +62,12 @@ class Field:
         return self.choices() if callable(self.choices) else self.choices
 
 
-def _pos(v):
+def positive(v):
     vals = v if isinstance(v, list) else [v]
     return None if all(x > 0 for x in vals) else "must be > 0"
 
 
-def _nonneg(v):
+def nonnegative(v):
     vals = v if isinstance(v, list) else [v]
     return None if all(x >= 0 for x in vals) else "must be >= 0"
 
@@ -98,39 +99,43 @@ _PI = math.pi
 TWO_LINK_KEYS = ("m1", "m2", "l1", "l2", "g")
 
 
-def _joint(default, unit, doc, check=None) -> Field:
+def per_joint(default, unit, doc, check=None) -> Field:
     return Field(default, unit, doc, check, per_joint=True)
 
 
-def _axis(default, unit, doc, check=None) -> Field:
+def per_axis(default, unit, doc, check=None) -> Field:
     return Field(default, unit, doc, check, per_joint=True, per_axis=True)
 
 
 def _plant_block(prefix: str, m1, m2, L, R, KB, KT, what: str) -> dict[str, Field]:
     two = " (the paper's two-link arm; not with robot.urdf)"
     return {
-        f"{prefix}.m1": Field(m1, "kg", f"{what} mass of link 1 (point mass at its tip, Sec. 5){two}", _pos),
-        f"{prefix}.m2": Field(m2, "kg", f"{what} mass of link 2 (point mass at its tip, Sec. 5){two}", _pos),
-        f"{prefix}.l1": Field(1.0, "m", f"{what} length of link 1{two}", _pos),
-        f"{prefix}.l2": Field(1.0, "m", f"{what} length of link 2{two}", _pos),
-        f"{prefix}.g": Field(9.81, "m/s^2", f"{what} gravitational acceleration{two}; a URDF robot uses robot.gravity", _nonneg),
-        f"{prefix}.L": _joint([L, L], "H", f"{what} armature inductance per motor, Eq. (8)", _pos),
-        f"{prefix}.R": _joint([R, R], "Ohm", f"{what} armature resistance per motor, Eq. (8)", _pos),
-        f"{prefix}.K_B": _joint(
-            [KB, KB], "V s/rad", f"{what} back-EMF constant per motor (motor side: the joint sees K_B gear q_dot), Eq. (8)", _pos
+        f"{prefix}.m1": Field(m1, "kg", f"{what} mass of link 1 (point mass at its tip, Sec. 5){two}", positive),
+        f"{prefix}.m2": Field(m2, "kg", f"{what} mass of link 2 (point mass at its tip, Sec. 5){two}", positive),
+        f"{prefix}.l1": Field(1.0, "m", f"{what} length of link 1{two}", positive),
+        f"{prefix}.l2": Field(1.0, "m", f"{what} length of link 2{two}", positive),
+        f"{prefix}.g": Field(9.81, "m/s^2", f"{what} gravitational acceleration{two}; a URDF robot uses robot.gravity", nonnegative),
+        f"{prefix}.L": per_joint([L, L], "H", f"{what} armature inductance per motor, Eq. (8)", positive),
+        f"{prefix}.R": per_joint([R, R], "Ohm", f"{what} armature resistance per motor, Eq. (8)", positive),
+        f"{prefix}.K_B": per_joint(
+            [KB, KB], "V s/rad", f"{what} back-EMF constant per motor (motor side: the joint sees K_B gear q_dot), Eq. (8)", positive
         ),
-        f"{prefix}.K_T": _joint(
-            [KT, KT], "N m/A", f"{what} torque constant per motor (motor side: the joint gets gear K_T I), Eq. (7)", _pos
+        f"{prefix}.K_T": per_joint(
+            [KT, KT], "N m/A", f"{what} torque constant per motor (motor side: the joint gets gear K_T I), Eq. (7)", positive
         ),
-        f"{prefix}.gear": _joint([1.0, 1.0], "-", f"{what} gear ratio N per joint (motor turns per joint turn; 1 in the paper)", _pos),
-        f"{prefix}.rotor_inertia": _joint(
-            [0.0, 0.0], "kg m^2", f"{what} rotor inertia J_m per motor; N^2 J_m is added to M's diagonal (0 in the paper)", _nonneg
+        f"{prefix}.gear": per_joint(
+            [1.0, 1.0], "-", f"{what} gear ratio N per joint (motor turns per joint turn; 1 in the paper)", positive
+        ),
+        f"{prefix}.rotor_inertia": per_joint(
+            [0.0, 0.0], "kg m^2", f"{what} rotor inertia J_m per motor; N^2 J_m is added to M's diagonal (0 in the paper)", nonnegative
         ),
     }
 
 
-#: Names of the corrections to the printed scheme; each is a boolean key ``fixes.NAME``.
-#: ``--variant as_printed`` sets them all to false. See docs/paper-deviations.md.
+#: Names of the corrections to the printed equations; each is a boolean key ``fixes.NAME``.
+#: ``--variant as_printed`` sets them all to false (and ``controller.force_law = "printed"``). The contact
+#: law, which the 0.5 to 0.9 releases switched with the flags fixes.stiffness_adaptation, robust_force_loop and
+#: force_mode_rule, is a block of its own since 0.10 (``controller.force_law``). See docs/paper-deviations.md.
 FIXES: dict[str, str] = {
     "observer_gains": "observer gain G with a triple pole at -40 (g = 120, 4800, 64000) instead of the printed G = 120 I blocks (Step 2, Sec. 5.1)",
     "observer_motor_model": "observer uses the nominal motor model so that x3_hat estimates the armature current (Eq. 17)",
@@ -140,40 +145,38 @@ FIXES: dict[str, str] = {
     "ref_velocity_contact": "reference velocity set to zero along constrained axes in contact (Eqs. 42-44)",
     "force_ramp": "force reference starts from the measured force at contact entry and decays to F_d (Eq. 43)",
     "boundary_layer": "robust terms z/max(|z|, eps) instead of z/|z| (Eqs. 55, 70)",
-    "stiffness_adaptation": "in contact the gain Lambda_x is lowered by an online wall-stiffness estimate, the force error is integrated, the velocity estimate is corrected toward the measured position, and the mode follows the arm (D25)",
     "bumpless_switch": "at a contact entry or exit the reference velocity of the mode left fades out over controller.tau_switch, and at an exit so does the position error (Eq. 43)",
-    "robust_force_loop": "in contact along the wall normal a bounded proportional force gain (controller.force_gain), a damping K_n scheduled on a wall fit from the touch point (controller.damping_ratio), a force integral in newtons (controller.integral_ratio), the force-rate feed-forward and a guarded approach when the force is lost; no wall position used (D28)",
-    "force_mode_rule": "the contact mode from the measured force: entered at controller.contact_force_on whatever the reference does (unless it withdraws), left when the reference withdraws or the force stays below controller.contact_force_off for controller.contact_lost_time; after a loss the normal reference is capped and creeps in at controller.search_speed (D29)",
 }
 
-#: Table 1's observer network settings (the 0.2 default before D23), kept by ``--variant as_printed``
-#: and the compare entry ``anic_table1_rate``.
-TABLE1_OBSERVER = {"observer.inputs": "raw", "observer.k_W": 0.2}
-
-#: The 0.5 release's normal force loop and mode rule (D25, D13/D25), which D28 and D29 replace.
-RELEASE_05 = {"fixes.robust_force_loop": False, "fixes.force_mode_rule": False}
-#: The settings of release 0.2 on top of this schema: the findings measured with them are kept as tests.
-RELEASE_02 = {**TABLE1_OBSERVER, **RELEASE_05, "fixes.bumpless_switch": False, "fixes.stiffness_adaptation": False}
-
 #: Keys of earlier releases that were replaced: old key -> the message that says what to use.
+_LAW = (
+    "replaced in 0.10 by `controller.force_law`, the contact law as a block of its own (robust: D28/D29, the default; "
+    "stiffness: D25, the 0.5 scheme; printed: Eq. 44 with the mode of D13): "
+)
 RENAMED = {
     "controller.eps1": "replaced in 0.3 by `controller.layer_gain1` (N s/m): eps1 = rho_c1 / layer_gain1; 0.05 m/s at rho_c1 = 20 N is layer_gain1 = 400",
     "controller.eps2": "replaced in 0.3 by `controller.layer_gain2` (V/A): eps2 = rho_c2 / layer_gain2; 1 A at rho_c2 = 20 V is layer_gain2 = 20",
+    "fixes.robust_force_loop": _LAW
+    + 'fixes.robust_force_loop = false with fixes.force_mode_rule = false was controller.force_law = "stiffness" (or --variant 0.5)',
+    "fixes.force_mode_rule": _LAW
+    + "the mode rule belongs to the law: D29's is robust's, D25's is stiffness's (controller.force_law = \"stiffness\" was both flags false)",
+    "fixes.stiffness_adaptation": _LAW
+    + 'with fixes.robust_force_loop = false, fixes.stiffness_adaptation = false was controller.force_law = "printed"; under the robust law it changed nothing',
 }
 
 SCHEMA: dict[str, Field] = {
     # --- simulation -------------------------------------------------------------------
-    "simulation.duration": Field(50.0, "s", "simulated time", _pos),
-    "simulation.dt": Field(0.001, "s", "control sample period (zero-order hold on the voltage)", _pos),
+    "simulation.duration": Field(50.0, "s", "simulated time", positive),
+    "simulation.dt": Field(0.001, "s", "control sample period (zero-order hold on the voltage)", positive),
     "simulation.substeps": Field(1, "-", "RK4 substeps of the plant per control period", _pos_int),
     "simulation.weights_every": Field(50, "samples", "store the network weights every this many control samples", _pos_int),
-    "simulation.max_state": Field(1.0e6, "SI", "divergence bound: any |state| or |u| above it stops the run", _pos),
+    "simulation.max_state": Field(1.0e6, "SI", "divergence bound: any |state| or |u| above it stops the run", positive),
     "simulation.voltage_plausible": Field(
         1000.0,
         "V",
         "without an actuator limit, a |u| above this after 1 s marks the run as not regulating (metrics.json, stderr, exit status 4; "
         "RealtimeController.healthy)",
-        _pos,
+        positive,
     ),
     # --- robot (an arm of your own from a URDF; empty: the paper's two-link arm) ------------
     "robot.urdf": Field(
@@ -195,21 +198,21 @@ SCHEMA: dict[str, Field] = {
     **_plant_block("plant.nominal", 1.0, 1.0, 0.025, 1.6, 1.0, 10.0, "nominal"),
     **_plant_block("plant.actual", 1.2, 1.1, 0.0275, 1.76, 1.05, 9.5, "actual"),
     "plant.actual.mass_scale": Field(
-        [], "-", "with robot.urdf: factor on the mass and inertia of each moving link of the actual arm (empty: all 1)", _pos
+        [], "-", "with robot.urdf: factor on the mass and inertia of each moving link of the actual arm (empty: all 1)", positive
     ),
     "plant.actual.payload": Field(
-        0.0, "kg", "with robot.urdf: a point mass at the end-effector origin of the actual arm (unknown to the controller)", _nonneg
+        0.0, "kg", "with robot.urdf: a point mass at the end-effector origin of the actual arm (unknown to the controller)", nonnegative
     ),
-    "plant.friction.viscous": _joint([3.0, 1.0], "N m s/rad", "viscous friction per joint, joint side (tau_f, Sec. 5.2)", _nonneg),
-    "plant.friction.coulomb": _joint([0.8, 1.1], "N m", "Coulomb friction per joint, joint side (tau_f, Sec. 5.2)", _nonneg),
-    "plant.friction.v_smooth": Field(0.01, "rad/s", "sign(v) is simulated as tanh(v / v_smooth)", _pos),
-    "plant.disturbance.tau_cos": _joint([-2.0, 0.0], "N m", "torque disturbance: tau_d = a cos(w t) + b sin(w t), a per joint"),
-    "plant.disturbance.tau_sin": _joint([0.0, 2.0], "N m", "torque disturbance: b per joint"),
-    "plant.disturbance.tau_freq": _joint([2.0, 1.0], "rad/s", "torque disturbance: w per joint"),
-    "plant.disturbance.u_cos": _joint([-0.7, 0.0], "V", "voltage disturbance: u_e = a cos(w t) + b sin(w t), a per motor"),
-    "plant.disturbance.u_sin": _joint([0.0, 0.5], "V", "voltage disturbance: b per motor"),
-    "plant.disturbance.u_freq": _joint([3.0, 2.0], "rad/s", "voltage disturbance: w per motor"),
-    "plant.disturbance.scale": Field(1.0, "-", "common factor on tau_d and u_e", _nonneg),
+    "plant.friction.viscous": per_joint([3.0, 1.0], "N m s/rad", "viscous friction per joint, joint side (tau_f, Sec. 5.2)", nonnegative),
+    "plant.friction.coulomb": per_joint([0.8, 1.1], "N m", "Coulomb friction per joint, joint side (tau_f, Sec. 5.2)", nonnegative),
+    "plant.friction.v_smooth": Field(0.01, "rad/s", "sign(v) is simulated as tanh(v / v_smooth)", positive),
+    "plant.disturbance.tau_cos": per_joint([-2.0, 0.0], "N m", "torque disturbance: tau_d = a cos(w t) + b sin(w t), a per joint"),
+    "plant.disturbance.tau_sin": per_joint([0.0, 2.0], "N m", "torque disturbance: b per joint"),
+    "plant.disturbance.tau_freq": per_joint([2.0, 1.0], "rad/s", "torque disturbance: w per joint"),
+    "plant.disturbance.u_cos": per_joint([-0.7, 0.0], "V", "voltage disturbance: u_e = a cos(w t) + b sin(w t), a per motor"),
+    "plant.disturbance.u_sin": per_joint([0.0, 0.5], "V", "voltage disturbance: b per motor"),
+    "plant.disturbance.u_freq": per_joint([3.0, 2.0], "rad/s", "voltage disturbance: w per motor"),
+    "plant.disturbance.scale": Field(1.0, "-", "common factor on tau_d and u_e", nonnegative),
     # --- environment ------------------------------------------------------------------
     "environment.model": Field(
         "kelvin_voigt",
@@ -231,17 +234,17 @@ SCHEMA: dict[str, Field] = {
         "a direction: resolve scales it to unit length (config.toml holds the unit vector); force is regulated along it, position along the plane",
         None,
     ),
-    "environment.K_e": Field(2000.0, "N/m", "wall stiffness (Step 1); the controllers are told controller.K_e_nominal", _pos),
+    "environment.K_e": Field(2000.0, "N/m", "wall stiffness (Step 1); the controllers are told controller.K_e_nominal", positive),
     "environment.B_e": Field(
-        0.0, "N s/m", "wall damping: F_e = max(K_e p + B_e p_dot, 0) for penetration p > 0 (ours; 0 in the paper)", _nonneg
+        0.0, "N s/m", "wall damping: F_e = max(K_e p + B_e p_dot, 0) for penetration p > 0 (ours; 0 in the paper)", nonnegative
     ),
     "environment.mu": Field(
         0.0,
         "-",
         "Coulomb friction along the surface, mu F_n tanh(|v_t|/v_smooth) against the sliding velocity v_t (ours; 0 in the paper)",
-        _nonneg,
+        nonnegative,
     ),
-    "environment.v_smooth": Field(0.01, "m/s", "sign(v_t) of the surface friction is simulated as tanh(|v_t| / v_smooth)", _pos),
+    "environment.v_smooth": Field(0.01, "m/s", "sign(v_t) of the surface friction is simulated as tanh(|v_t| / v_smooth)", positive),
     "environment.edge_t1": Field(
         [],
         "m",
@@ -249,7 +252,7 @@ SCHEMA: dict[str, Field] = {
         "environment.edge_width (anic.world.contact.Edged); empty: it does not end",
         lambda v: None if len(v) <= 1 else "must be empty or one number",
     ),
-    "environment.edge_width": Field(0.005, "m", "width of the smooth step at the surface's end (environment.edge_t1)", _pos),
+    "environment.edge_width": Field(0.005, "m", "width of the smooth step at the surface's end (environment.edge_t1)", positive),
     # --- reference --------------------------------------------------------------------
     "reference.path": Field(
         "circle",
@@ -258,16 +261,16 @@ SCHEMA: dict[str, Field] = {
         None,
         ("circle", "lemniscate", "plane_circle", "csv"),
     ),
-    "reference.circle.amplitude": Field(1.6, "m", "X_r = A [sin(w t + p1), sin(w t + p2)]", _pos),
+    "reference.circle.amplitude": Field(1.6, "m", "X_r = A [sin(w t + p1), sin(w t + p2)]", positive),
     "reference.circle.omega": Field(0.4, "rad/s", "circle angular rate w", None),
-    "reference.circle.phase": _axis([-_PI / 6, _PI / 3], "rad", "circle phases p1, p2"),
-    "reference.lemniscate.scale": Field(math.sqrt(2.0), "m", "lemniscate half-width a in X_r1 = a cos s / (sin^2 s + 1) + x0", _pos),
-    "reference.lemniscate.time_scale": Field(2 * _PI, "s/rad", "s = t / time_scale (the paper's t / (2 pi))", _pos),
-    "reference.lemniscate.offset": _axis(
+    "reference.circle.phase": per_axis([-_PI / 6, _PI / 3], "rad", "circle phases p1, p2"),
+    "reference.lemniscate.scale": Field(math.sqrt(2.0), "m", "lemniscate half-width a in X_r1 = a cos s / (sin^2 s + 1) + x0", positive),
+    "reference.lemniscate.time_scale": Field(2 * _PI, "s/rad", "s = t / time_scale (the paper's t / (2 pi))", positive),
+    "reference.lemniscate.offset": per_axis(
         [0.25, 0.8], "m", "lemniscate centre (x0, y0); lost with Eq. 87, our choice (docs/paper-deviations.md)"
     ),
     "reference.plane_circle.center": Field([], "m", "centre of the circle, one number per task axis (path = plane_circle)", None),
-    "reference.plane_circle.radius": Field(0.1, "m", "radius of the circle (path = plane_circle)", _pos),
+    "reference.plane_circle.radius": Field(0.1, "m", "radius of the circle (path = plane_circle)", positive),
     "reference.plane_circle.normal": Field(
         [0.0, 0.0, 1.0], "-", "normal of the circle's plane in 3-D task coordinates (ignored for a 2-D task; path = plane_circle)", _len(3)
     ),
@@ -279,31 +282,31 @@ SCHEMA: dict[str, Field] = {
         "CSV file, relative to the scenario file: a header line, then rows t [s], one position [m] per task axis, optionally F_d [N]; a natural cubic spline through the rows, held before the first and after the last (path = csv)",
         None,
     ),
-    "reference.smooth_start": Field(0.0, "s", "if > 0, blend X_r from the initial end-effector position over this time", _nonneg),
+    "reference.smooth_start": Field(0.0, "s", "if > 0, blend X_r from the initial end-effector position over this time", nonnegative),
     # --- force reference --------------------------------------------------------------
     "force.F_d": Field(50.0, "N", "desired contact force along the wall normal: F_d = F_d + amplitude sin(omega t)", None),
     "force.amplitude": Field(0.0, "N", "amplitude of the time-varying part of F_d (20 in Cases 2-3)", None),
     "force.omega": Field(2.0, "rad/s", "rate of the time-varying part of F_d", None),
     # --- initial conditions -------------------------------------------------------------
-    "initial.q": _joint([_PI / 2, _PI / 3], "rad", "initial joint positions q(0)"),
-    "initial.dq": _joint([0.0, 0.0], "rad/s", "initial joint velocities"),
-    "initial.current": _joint([0.0, 0.0], "A", "initial armature currents"),
+    "initial.q": per_joint([_PI / 2, _PI / 3], "rad", "initial joint positions q(0)"),
+    "initial.dq": per_joint([0.0, 0.0], "rad/s", "initial joint velocities"),
+    "initial.current": per_joint([0.0, 0.0], "A", "initial armature currents"),
     # --- RBF networks (Table 1) ---------------------------------------------------------
     "networks.nodes": Field(20, "-", "neurons per network (Table 1)", _pos_int),
     "networks.center_min": Field(-5.0, "-", "centres c_j = c 1, c evenly spaced in [center_min, center_max] (Table 1)", None),
     "networks.center_max": Field(5.0, "-", "upper end of the centre range", None),
-    "networks.width": Field(5.0, "-", "Gaussian width delta (Eq. 2, Table 1)", _pos),
+    "networks.width": Field(5.0, "-", "Gaussian width delta (Eq. 2, Table 1)", positive),
     # --- observer (Sec. 3, Step 2) --------------------------------------------------------
     "observer.gains": Field(
-        [120.0, 4800.0, 64000.0], "1/s, 1/s^2, 1/s^3", "output-injection gains g1, g2, g3 per joint (G of Eq. 27)", _all(_len(3), _pos)
+        [120.0, 4800.0, 64000.0], "1/s, 1/s^2, 1/s^3", "output-injection gains g1, g2, g3 per joint (G of Eq. 27)", _all(_len(3), positive)
     ),
     "observer.gains_printed": Field(
-        [120.0, 120.0, 120.0], "1/s, 1/s^2, 1/s^3", "the paper's G (used when fixes.observer_gains = false)", _all(_len(3), _pos)
+        [120.0, 120.0, 120.0], "1/s, 1/s^2, 1/s^3", "the paper's G (used when fixes.observer_gains = false)", _all(_len(3), positive)
     ),
     "observer.k_W": Field(
-        20.0, "-", "observer learning rate k_Wo in the g3^2-normalised law (D3, D23; Table 1's 0.2 is the as_printed value)", _nonneg
+        20.0, "-", "observer learning rate k_Wo in the g3^2-normalised law (D3, D23; Table 1's 0.2 is the as_printed value)", nonnegative
     ),
-    "observer.gamma": Field(0.05, "-", "observer e-modification gain gamma (Eq. 34)", _nonneg),
+    "observer.gamma": Field(0.05, "-", "observer e-modification gain gamma (Eq. 34)", nonnegative),
     "observer.inputs": Field(
         "scaled",
         "-",
@@ -320,32 +323,6 @@ SCHEMA: dict[str, Field] = {
         "(anic.scenario.registry.CONTROLLERS)",
         None,
         CONTROLLERS.names,
-    ),
-    "controller.Lambda_free": _axis([10.0, 10.0], "1/s", "Lambda in free space (Eq. 42, Step 3)", _pos),
-    "controller.Lambda_contact": _axis(
-        [0.1, 10.0],
-        "m/(N s) on x, 1/s on y",
-        "Lambda in contact (Eq. 42, Step 3); with fixes.stiffness_adaptation it acts as Lambda_x K_e_nominal / K_e_hat (D25)",
-        _pos,
-    ),
-    "controller.K_c1": _axis([500.0, 500.0], "N s/m", "K_c1 in the virtual control alpha (Eq. 50)", _pos),
-    "controller.K_c2": _joint([15.0, 15.0], "V/A", "K_c2 in the voltage law (Eq. 64)", _pos),
-    "controller.rho_c1": Field(20.0, "N", "robust gain rho_c1 (Eq. 55)", _nonneg),
-    "controller.rho_c2": Field(20.0, "V", "robust gain rho_c2 (Eq. 70)", _nonneg),
-    "controller.layer_gain1": Field(
-        400.0, "N s/m", "gain of u_c1 inside its boundary layer, rho_c1/eps1 (fixes.boundary_layer, D8): eps1 = rho_c1 / layer_gain1", _pos
-    ),
-    "controller.layer_gain2": Field(
-        20.0, "V/A", "gain of u_c2 inside its boundary layer, rho_c2/eps2 (fixes.boundary_layer, D8): eps2 = rho_c2 / layer_gain2", _pos
-    ),
-    "controller.k_W1": Field(0.2, "-", "learning rate of W1 (Eq. 56, Table 1)", _nonneg),
-    "controller.k_W2": Field(0.15, "-", "learning rate of W2 (Eq. 71, Table 1)", _nonneg),
-    "controller.delta_W1": Field(0.01, "-", "leakage delta_W1 (Eq. 56; not given in the paper)", _nonneg),
-    "controller.delta_W2": Field(0.01, "-", "leakage delta_W2 (Eq. 71; not given in the paper)", _nonneg),
-    "controller.tau_force": Field(0.05, "s", "decay time of the force-reference offset after contact entry (fixes.force_ramp)", _pos),
-    "controller.tau_phi": Field(0.01, "s", "filter time constant of the derivative inside phi_alpha (Eq. 62)", _pos),
-    "controller.tau_switch": Field(
-        0.02, "s", "fade time of the reference velocity and the exit position error at a mode switch (fixes.bumpless_switch, D24)", _pos
     ),
     "controller.design": Field(
         "manual",
@@ -377,14 +354,14 @@ SCHEMA: dict[str, Field] = {
         "N m/rad",
         "a redundant arm (D30): the null-space posture stiffness per joint, damped critically; empty: (2 rad/s)^2 times the "
         "nominal joint inertia M0_ii(q_rest) (unused on a square arm)",
-        _nonneg,
+        nonnegative,
     ),
     "controller.K_e_nominal": Field(
         2000.0,
         "N/m",
         "the wall stiffness every controller is told (the plant's is environment.K_e); when the scenario does not set it, "
         "environment.K_e as written (before any Monte Carlo draw); the start of the ANIC's estimate (D25)",
-        _pos,
+        positive,
     ),
     "controller.x_e_nominal": Field(
         1.3,
@@ -401,114 +378,33 @@ SCHEMA: dict[str, Field] = {
         "empty: the first task axis; stored at unit length",
         None,
     ),
-    "controller.tau_stiffness": Field(
-        0.05,
-        "s",
-        "averaging time of the wall-stiffness estimate (fixes.stiffness_adaptation, D25) and of the touch-point wall fit (D28)",
-        _pos,
-    ),
-    "controller.force_gain": Field(
-        1.8,
-        "N/N",
-        "fixes.robust_force_loop: G, the proportional force gain along the normal; P_f = G - force_feedthrough is the net one (D28)",
-        _nonneg,
-    ),
-    "controller.force_feedthrough": Field(
-        1.0,
-        "-",
-        "fixes.robust_force_loop: share c of the measured normal force fed forward in alpha (1 - c: of F_ref; the paper's 1, Eq. 50)",
-        lambda v: None if 0.0 <= v <= 1.0 else "must be in [0, 1]",
-    ),
-    "controller.damping_ratio": Field(
-        0.45,
-        "-",
-        "fixes.robust_force_loop: damping ratio of the arm-on-wall mode, K_n = clip(2 zeta sqrt((1 + P_f) K_e_hat m_n) - beta (1 + P_f) B_e_hat, K_contact, K_c1) (D28b); 0: K_n = K_contact",
-        _nonneg,
-    ),
-    "controller.damping_credit": Field(
-        0.5, "-", "fixes.robust_force_loop: share beta of the wall's own estimated damping credited against K_n (D28b)", _nonneg
-    ),
-    "controller.K_contact": Field(
-        10.0, "N s/m", "fixes.robust_force_loop: the lower bound of K_n, the normal damping in contact (D28b)", _pos
-    ),
-    "controller.integral_ratio": Field(
-        0.3,
-        "-",
-        "fixes.robust_force_loop: the force integral's gain as this share of its Routh bound, G k_f = kappa K_n (1 + P_f) / m_n (D28c); 0: k_f = contact_integral",
-        _nonneg,
-    ),
-    "controller.contact_integral": Field(10.0, "1/s", "fixes.robust_force_loop: k_f when controller.integral_ratio = 0", _nonneg),
-    "controller.force_rate_ff": Field(
-        1.0,
-        "-",
-        "fixes.robust_force_loop: share of dF_d/dt / K_e_hat fed forward as the normal reference velocity in contact (D28d)",
-        _nonneg,
-    ),
-    "controller.tau_force_ramp": Field(
-        0.1, "s", "fixes.robust_force_loop: decay time of the force-reference offset after an entry (controller.tau_force otherwise)", _pos
-    ),
-    "controller.force_taps": Field(
-        3,
-        "samples",
-        "fixes.robust_force_loop: the normal force loop reads the binomial mean of the latest 1, 2 or 3 measured normal forces (1: F_e; 2: (F_k + F_k-1)/2; 3: (F_k + 2 F_k-1 + F_k-2)/4): from 2 no gain at the Nyquist frequency (D28f)",
-        lambda v: None if v in (1, 2, 3) else "must be 1, 2 or 3",
-    ),
-    "controller.push_following": Field(
-        1.0,
-        "-",
-        "fixes.robust_force_loop: share of the estimated push feedthrough g_hat (the share of a push step the measured force shows one sample later) that raises the normal damping, K_n = min(K_sched (1 + P_f g)/(1 - g), K_c1) (D28g); 0: off",
-        lambda v: None if 0.0 <= v <= 1.0 else "must be in [0, 1]",
-    ),
-    "controller.contact_force_on": Field(
-        5.0, "N", "fixes.force_mode_rule: contact is entered at a measured normal force >= this (D29)", _pos
-    ),
-    "controller.contact_force_off": Field(
-        1.0, "N", "fixes.force_mode_rule: contact is lost when the measured normal force stays below this ... (D29)", _nonneg
-    ),
-    "controller.contact_lost_time": Field(0.1, "s", "fixes.force_mode_rule: ... for this long (D29)", _nonneg),
-    "controller.search_speed": Field(
-        0.05,
-        "m/s",
-        "fixes.force_mode_rule and robust_force_loop: speed of the guarded approach while the force is lost, and of the normal reference's cap after a loss (D29)",
-        _nonneg,
-    ),
-    "controller.force_integral": Field(
-        20.0,
-        "1/s",
-        "integral gain of the force error in contact, z1_x = -x_dot + Lambda_x (e_f + k_I int e_f) (fixes.stiffness_adaptation, D25)",
-        _nonneg,
-    ),
-    "controller.tau_velocity": Field(
-        0.005,
-        "s",
-        "in contact along the wall normal, the velocity in z1 is J x_hat2 corrected toward the finite difference of the measured position, low-passed with this time constant (0 = off; fixes.stiffness_adaptation, D25)",
-        _nonneg,
-    ),
     # --- actuators and sensors (realism options; all off in the paper's presets) ---------
-    "actuator.voltage_limit": Field(0.0, "V", "saturate each armature voltage to +-limit (0 = unlimited)", _nonneg),
-    "actuator.current_limit": Field(0.0, "A", "drive current limit: the voltage is cut back so |I| <= limit (0 = unlimited)", _nonneg),
+    "actuator.voltage_limit": Field(0.0, "V", "saturate each armature voltage to +-limit (0 = unlimited)", nonnegative),
+    "actuator.current_limit": Field(0.0, "A", "drive current limit: the voltage is cut back so |I| <= limit (0 = unlimited)", nonnegative),
     "actuator.delay_samples": Field(
         0, "samples", "control delay: u computed at t_k is applied at t_(k+d) (0 or more)", lambda v: None if v >= 0 else "must be >= 0"
     ),
     "sensors.encoder_counts": Field(
         0, "counts/turn", "quantise measured q to 2 pi / counts (0 = ideal)", lambda v: None if v >= 0 else "must be >= 0"
     ),
-    "sensors.q_noise_std": Field(0.0, "rad", "std of Gaussian noise on measured q", _nonneg),
-    "sensors.force_noise_std": Field(0.0, "N", "std of Gaussian noise on measured F_e", _nonneg),
-    "sensors.force_filter_tau": Field(0.0, "s", "first-order low-pass on measured F_e (0 = none)", _nonneg),
+    "sensors.q_noise_std": Field(0.0, "rad", "std of Gaussian noise on measured q", nonnegative),
+    "sensors.force_noise_std": Field(0.0, "N", "std of Gaussian noise on measured F_e", nonnegative),
+    "sensors.force_filter_tau": Field(0.0, "s", "first-order low-pass on measured F_e (0 = none)", nonnegative),
     "sensors.seed": Field(0, "-", "seed of the sensor noise (same seed, same noise)", lambda v: None if v >= 0 else "must be >= 0"),
     # --- corrections ------------------------------------------------------------------
     **{f"fixes.{k}": Field(True, "-", v) for k, v in FIXES.items()},
     # --- the baselines' design parameters (``anic.control.baselines``; their gains follow from these) ---
     "baselines.pole": Field(
-        0.0, "rad/s", "impedance_ct, hybrid_pi: free-space triple pole p of every task axis (0 = controller.Lambda_free)", _nonneg
+        0.0, "rad/s", "impedance_ct, hybrid_pi: free-space triple pole p of every task axis (0 = controller.Lambda_free)", nonnegative
     ),
-    "baselines.force_pole": Field(15.0, "rad/s", "impedance_ct, hybrid_pi: triple pole p_f of the force loop in contact", _pos),
+    "baselines.force_pole": Field(15.0, "rad/s", "impedance_ct, hybrid_pi: triple pole p_f of the force loop in contact", positive),
     "baselines.current_bandwidth": Field(
-        300.0, "rad/s", "impedance_ct, hybrid_pi: double pole of the PI current loop on the nominal motor", _pos
+        300.0, "rad/s", "impedance_ct, hybrid_pi: double pole of the PI current loop on the nominal motor", positive
     ),
-    "baselines.hgo_pole": Field(60.0, "rad/s", "anic_hgo, impedance_ct, hybrid_pi: double pole 1/eps of the high-gain observer", _pos),
-    "baselines.lambda_ref": Field(1.6, "kg", "hybrid_pi: apparent mass along the wall normal for which the force gains are designed", _pos),
+    "baselines.hgo_pole": Field(60.0, "rad/s", "anic_hgo, impedance_ct, hybrid_pi: double pole 1/eps of the high-gain observer", positive),
+    "baselines.lambda_ref": Field(
+        1.6, "kg", "hybrid_pi: apparent mass along the wall normal for which the force gains are designed", positive
+    ),
     # --- gain tuning (``anic tune``, docs/tuning.md; ignored by ``anic run``) ---
     "tune.keys": Field(
         [],
@@ -550,13 +446,13 @@ SCHEMA: dict[str, Field] = {
         1000.0,
         "-",
         "score of a diverged run at t = T (rising to twice this for a divergence at t = 0); an empty metric window scores this",
-        _pos,
+        positive,
     ),
     "tune.voltage_limit": Field(
         0.0,
         "V",
         "for the voltage_excess term: voltages above this count (0 = actuator.voltage_limit; the term is 0 if both are 0)",
-        _nonneg,
+        nonnegative,
     ),
     # --- Monte Carlo studies (``anic montecarlo``, docs/montecarlo.md; ignored by ``anic run``) ---
     "montecarlo.perturb": Field(
@@ -572,8 +468,8 @@ SCHEMA: dict[str, Field] = {
         "seed of the study: the j-th perturbation of run i draws from numpy SeedSequence(seed, spawn_key=(i, j))",
         lambda v: None if v >= 0 else "must be >= 0",
     ),
-    "montecarlo.success_pos_m": Field(0.02, "m", "success needs rms_pos_err_free_m <= this (and no divergence)", _pos),
-    "montecarlo.success_force_N": Field(2.5, "N", "success needs rms_force_err_contact_N <= this (and no divergence)", _pos),
+    "montecarlo.success_pos_m": Field(0.02, "m", "success needs rms_pos_err_free_m <= this (and no divergence)", positive),
+    "montecarlo.success_force_N": Field(2.5, "N", "success needs rms_force_err_contact_N <= this (and no divergence)", positive),
     "montecarlo.vary_sensor_seed": Field(
         False, "-", "give run i its own sensors.seed (drawn from SeedSequence(seed, spawn_key=(i,))) instead of the scenario's"
     ),
@@ -600,7 +496,7 @@ PRESETS = (
 PATH_KEYS = ("robot.urdf", "reference.csv.file")
 
 
-def _declare(entry: ControllerEntry | ObserverEntry | EnvironmentEntry) -> None:
+def _declare(entry: ControllerEntry | ObserverEntry | EnvironmentEntry | ForceLawEntry) -> None:
     """A registration's own keys join the schema (a key is declared once)."""
     taken = [key for key in entry.fields if key in SCHEMA]
     if taken:
@@ -611,19 +507,23 @@ def _declare(entry: ControllerEntry | ObserverEntry | EnvironmentEntry) -> None:
         SCHEMA[key] = f
 
 
-def _undeclare(entry: ControllerEntry | ObserverEntry | EnvironmentEntry) -> None:
+def _undeclare(entry: ControllerEntry | ObserverEntry | EnvironmentEntry | ForceLawEntry) -> None:
     for key in entry.fields:
         SCHEMA.pop(key, None)
 
 
-for _registry in (CONTROLLERS, OBSERVERS, ENVIRONMENTS):
+for _registry in (CONTROLLERS, OBSERVERS, ENVIRONMENTS, FORCE_LAWS):
     _registry.on_register(_declare, _undeclare)
 
 
 def variant_name(cfg: dict[str, Any]) -> str:
-    """``corrected`` (every ``fixes.*`` true), ``as_printed`` (all false) or ``custom``."""
+    """``corrected`` (every ``fixes.*`` true and the default contact law), ``as_printed`` (all false and
+    the printed law) or ``custom``."""
     on = [bool(cfg[f"fixes.{k}"]) for k in FIXES]
-    return "corrected" if all(on) else "as_printed" if not any(on) else "custom"
+    law = cfg.get("controller.force_law")
+    if all(on) and law == SCHEMA["controller.force_law"].default:
+        return "corrected"
+    return "as_printed" if not any(on) and law == "printed" else "custom"
 
 
 def unknown(key: str) -> ConfigError:

@@ -11,6 +11,8 @@ entries run through the same engine. Entries (stable names, used in the table):
   before D23 (where the networks matter, docs/results.md);
 - ``as_printed``: every correction reverted;
 - ``revert_<fix>``: exactly one correction of docs/paper-deviations.md reverted;
+- ``law_<name>``: the ANIC with another registered contact law (``law_stiffness``: the 0.5 release's,
+  D25; ``law_printed``: Eq. 44's with the latched mode of D13);
 - every other registered controller (:data:`anic.scenario.registry.CONTROLLERS`), under its name:
   ``anic_hgo`` (ANIC with a linear high-gain observer in place of the NAO), ``impedance_ct`` (Hogan
   impedance + computed torque on the nominal model, PI current loop, velocity from a high-gain
@@ -35,9 +37,9 @@ from ..errors import ArgumentError, ConfigError
 from ..results.compare_report import overlay_figures, tables
 from ..results.rundir import RunResult, write
 from ..scenario.build import build
-from ..scenario.registry import CONTROLLERS
-from ..scenario.resolve import apply_overrides, resolve
-from ..scenario.schema import FIXES, TABLE1_OBSERVER
+from ..scenario.registry import CONTROLLERS, FORCE_LAWS
+from ..scenario.resolve import TABLE1_OBSERVER, apply_overrides, resolve, variant_overrides
+from ..scenario.schema import FIXES
 from .single import run
 from .store import atomic_write
 
@@ -75,14 +77,24 @@ ENTRIES: dict[str, Entry] = {
     "anic_table1_rate": Entry(
         "observer network with Table 1's raw inputs and rate k_Wo = 0.2 (the default before D23)", _with(TABLE1_OBSERVER)
     ),
-    "as_printed": Entry("every equation as printed", _with({f"fixes.{k}": False for k in FIXES})),
+    "as_printed": Entry("every equation as printed", _with(variant_overrides("as_printed"))),
     **{f"revert_{k}": Entry(f"only fixes.{k} reverted", _with({f"fixes.{k}": False})) for k in FIXES},
 }
 
 
+def _laws() -> dict[str, Entry]:
+    """``law_<name>``: the ANIC with another registered contact law (the default's entry is ``anic``)."""
+    default = "robust"
+    return {
+        f"law_{name}": Entry(f"contact law {name}: {e.doc}", _with({"controller.force_law": name}))
+        for name, e in FORCE_LAWS.items()
+        if name != default
+    }
+
+
 def entries() -> dict[str, Entry]:
     """Every entry: the ANIC's (:data:`ENTRIES`), then every other registered controller."""
-    return {**ENTRIES, **{name: Entry(e.doc, _kind(name)) for name, e in CONTROLLERS.items() if name != "anic"}}
+    return {**ENTRIES, **_laws(), **{name: Entry(e.doc, _kind(name)) for name, e in CONTROLLERS.items() if name != "anic"}}
 
 
 def select(only: str | list[str] | None) -> list[str]:
