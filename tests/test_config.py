@@ -10,6 +10,7 @@ import pytest
 from anic.errors import ConfigError
 from anic.scenario.resolve import load_scenario, parse_override, resolve, to_toml
 from anic.scenario.schema import FIXES, PRESETS, SCHEMA
+from conftest import call_cli
 
 
 def _flatten(d, prefix=""):
@@ -295,6 +296,33 @@ def test_renamed_keys_say_what_replaced_them():
         with pytest.raises(ConfigError) as e:
             resolve("case1", {old: 0.1})
         assert e.value.key == old and f"`{new}`" in str(e.value) and "\n" not in str(e.value)
+
+
+@pytest.mark.parametrize("flag", ["robust_force_loop", "force_mode_rule", "stiffness_adaptation"])
+def test_the_old_contact_law_flags_are_refused_with_the_law_that_replaced_them(flag, tmp_path):
+    """Until 0.9 three fixes.* flags chose the contact law; since 0.10 it is controller.force_law: a scenario
+    or --set that still names a flag stops on one line that says which law it was (also from a TOML file)."""
+    with pytest.raises(ConfigError) as e:
+        resolve("case1", {f"fixes.{flag}": False})
+    assert e.value.key == f"fixes.{flag}" and "`controller.force_law`" in str(e.value) and "\n" not in str(e.value)
+    f = tmp_path / "old.toml"
+    f.write_text(f'base = "case1"\n[fixes]\n{flag} = false\n')
+    rc, _, err = call_cli(["config", str(f)])
+    assert rc == 2 and "controller.force_law" in err
+
+
+def test_the_variants_are_a_choice_of_law():
+    """--variant 0.5 is the stiffness law, 0.2 the printed one with the 0.2 settings, as_printed the printed law
+    with every fix off; an unknown variant names the known ones."""
+    assert resolve("case1", variant="0.5")["controller.force_law"] == "stiffness"
+    v02 = resolve("case1", variant="0.2")
+    assert v02["controller.force_law"] == "printed" and v02["fixes.bumpless_switch"] is False and v02["observer.k_W"] == 0.2
+    assert resolve("case1", variant="as_printed")["controller.force_law"] == "printed"
+    assert resolve("case1", {"controller.force_law": "stiffness"}, variant="corrected")["controller.force_law"] == "stiffness"  # --set wins
+    with pytest.raises(ConfigError, match="'0.5'"):
+        resolve("case1", variant="0.3")
+    with pytest.raises(ConfigError, match="did you mean 'robust'"):
+        resolve("case1", {"controller.force_law": "robst"})
 
 
 def test_boundary_layer_width_is_rho_over_the_layer_gain():

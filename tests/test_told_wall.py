@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import anic
-from anic.scenario.registry import CONTROLLERS, OBSERVERS
+from anic.scenario.registry import CONTROLLERS, FORCE_LAWS, OBSERVERS
 from anic.scenario.resolve import resolve
 
 #: the actual environment changed in every way a scenario or a Monte Carlo draw can change it
@@ -40,7 +40,7 @@ def test_two_environments_give_the_same_controller_and_observer(kind):
 
 
 def test_no_registration_reads_the_actual_plant_or_environment():
-    for reg in (CONTROLLERS, OBSERVERS):
+    for reg in (CONTROLLERS, OBSERVERS, FORCE_LAWS):
         for name, entry in reg.items():
             bad = [r for r in entry.reads if r.startswith(("environment.", "plant.actual."))]
             assert not bad, f"{name} reads {bad}: a controller is told the nominal plant only"

@@ -112,6 +112,67 @@ CUBIC = EnvironmentEntry(
 )
 # --- end
 
+# --- example: contact law
+from anic.control.contact_mode import update_mode_measured  # noqa: E402
+from anic.scenario.registry import FORCE_LAWS, ForceLawEntry  # noqa: E402
+
+
+@anic.pytree
+class PIState:
+    low_time: jax.Array  # how long the normal force has been below F_off [s]
+    I_f: jax.Array  # (d,) the force integral ∫ e_f dt since the latest entry [N s]
+
+
+@anic.pytree
+class ForcePILaw(anic.ContactLaw):
+    """Along the normal in contact, a PI on the force error where Eq. (44) has Λ E*:
+
+        ẑ1,n = Ẋ_ref,n − ẋ̂_n + k_f (e_f + k_i ∫e_f dt),   e_f = F_ref − F_e
+
+    entered and left on the measured force (D29's rule: no wall position used); Eq. (44) elsewhere."""
+
+    k_f: float  # [m/(N s)]
+    k_i: float  # [1/s]
+    contact_force_on: float  # [N]
+    contact_force_off: float  # [N]
+    contact_lost_time: float  # [s]
+
+    SIGNALS: ClassVar[dict[str, tuple[str, str]]] = {"I_f": ("N s", "the force integral ∫ e_f dt along the normal")}
+    TASK_SIGNALS: ClassVar[frozenset[str]] = frozenset({"I_f"})
+
+    def init(self, d):
+        return PIState(low_time=jnp.zeros(()), I_f=jnp.zeros(d))
+
+    def mode(self, p, s, ls, r):
+        i = r.i
+        on, off, lost = self.contact_force_on, self.contact_force_off, self.contact_lost_time
+        contact, entered, _, low = update_mode_measured(s.contact, i.F_e, i.X_r, r.X, i.dX_r, ls.low_time, on, off, lost, i.dt)
+        return ls.replace(low_time=low), r.replace(X_r=i.X_r, dX_r=i.dX_r, contact=contact, entered=entered)
+
+    def sliding(self, p, s, ls, r):
+        e_f = r.F_ref - r.i.F_e
+        I_f = jnp.where(r.in_c & (r.entered < 0.5), ls.I_f + r.i.dt * e_f, 0.0)
+        z1 = r.dX_ref - r.dXh + jnp.where(r.in_c, self.k_f * (e_f + self.k_i * I_f), p.Lambda_free * r.E_star)
+        K_hat = jnp.full_like(e_f, p.wall.K_e)
+        return ls.replace(I_f=I_f), r.replace(z1=z1, K1=p.K_c1, F_fed=r.i.F_e, z1_robust=z1, dXc=r.dXh, K_hat=K_hat)
+
+    def update(self, p, s, ls, r):
+        return ls
+
+    def outputs(self, ls, r):
+        return {"I_f": ls.I_f}
+
+
+_MODE_KEYS = ("controller.contact_force_on", "controller.contact_force_off", "controller.contact_lost_time")
+FORCE_PI_LAW = ForceLawEntry(
+    name="pi",
+    doc="a PI on the force error in Eq. (44), the mode from the measured force (the worked example)",
+    reads=("pi_law.", *_MODE_KEYS),
+    fields={"pi_law.k_f": Field(0.1, "m/(N s)", "admittance gain k_f"), "pi_law.k_i": Field(20.0, "1/s", "integral rate k_i")},
+    make=lambda keys: ForcePILaw(*(np.float64(keys[k]) for k in ("pi_law.k_f", "pi_law.k_i", *_MODE_KEYS))),
+)
+# --- end
+
 # --- example: study
 import argparse  # noqa: E402
 
@@ -156,12 +217,14 @@ def registered():
     """The example blocks and the subcommand registered for one test, and removed after it."""
     CONTROLLERS.register(TASK_PD)
     ENVIRONMENTS.register(CUBIC)
+    FORCE_LAWS.register(FORCE_PI_LAW)
     cli.COMMANDS["sweep"] = SWEEP
     try:
         yield
     finally:
         CONTROLLERS.unregister("task_pd")
         ENVIRONMENTS.unregister("cubic")
+        FORCE_LAWS.unregister("pi")
         del cli.COMMANDS["sweep"]
 
 
@@ -218,6 +281,41 @@ def test_a_new_contact_model_is_one_class_and_its_registration(registered):
     assert cfg["controller.K_e_nominal"] == pytest.approx(3.0 * 3.2e6 * (50.0 / 3.2e6) ** (2 / 3), rel=1e-12)
 
 
+def test_a_new_contact_law_is_one_class_and_its_registration(registered):
+    cfg = anic.resolve("case1", {**SHORT, "controller.force_law": "pi", "pi_law.k_i": 30.0})
+    res = anic.run(config=cfg)
+    s, m = res.signals, res.metrics
+    assert isinstance(res.model.controller.law, ForcePILaw) and not m["diverged"]
+    assert m["contact_time_s"] > 1.0 and m["rms_force_err_contact_N"] < 2.0  # it regulates the paper's wall
+    # its own output is recorded (per task axis) and is what its law says on the recorded signals
+    e_f, inside = s["F_ref"][:, 0] - s["F_meas"][:, 0], s["contact"][:, 0] > 0.5
+    I_f, held = np.zeros(len(e_f)), 0.0
+    for k in range(len(e_f)):
+        held = held + 1e-3 * e_f[k] if inside[k] and k > 0 and inside[k - 1] else 0.0
+        I_f[k] = held
+    np.testing.assert_allclose(s["I_f"][:, 0], I_f, rtol=1e-9, atol=1e-12)
+    assert np.all(s["I_f"][:, 1] == 0.0) and np.abs(I_f).max() > 1e-3
+    # entered on the measured force: the first contact sample is the first with F_e >= contact_force_on
+    first = int(np.argmax(inside))
+    assert s["F_meas"][first, 0] >= 5.0 and np.all(s["F_meas"][:first, 0] < 5.0)
+    # every command knows it: the schema's choices (with a did-you-mean), compare's entries, anic config
+    from anic.studies.compare import entries
+
+    assert "law_pi" in entries()
+    rc, out, _ = call_cli(["config", "case1", "--set", "controller.force_law=pi"])
+    assert rc == 0 and 'force_law = "pi"' in out and "k_f = 0.1  # [m/(N s)] admittance gain k_f" in out
+    with pytest.raises(anic.ConfigError, match="did you mean 'pi'"):
+        anic.resolve("case1", {"controller.force_law": "pii"})
+    # and the law may read only the keys it declared
+    nosy = ForceLawEntry(name="nosy", doc="reads the actual wall", reads=("pi_law.",), make=lambda keys: keys["environment.x_e"])
+    FORCE_LAWS.register(nosy)
+    try:
+        with pytest.raises(KeyError, match="reads 'environment.x_e', which its registration does not declare"):
+            anic.build({**cfg, "controller.force_law": "nosy"})
+    finally:
+        FORCE_LAWS.unregister("nosy")
+
+
 def test_a_new_study_is_one_function_and_a_subcommand(registered, tmp_path):
     rc, out, err = call_cli(
         [
@@ -250,7 +348,7 @@ def test_the_page_quotes_this_code():
     """docs/architecture.md shows these examples verbatim (so the page cannot drift from working code)."""
     page = DOC.read_text()
     here = Path(__file__).read_text()
-    for name in ("controller", "environment", "study"):
+    for name in ("controller", "environment", "contact law", "study"):
         code = re.search(rf"# --- example: {name}\n(.*?)# --- end\n", here, re.S).group(1)
         body = "\n".join(line for line in code.splitlines() if "# noqa" not in line).strip()
         assert body in page, f"docs/architecture.md no longer quotes the {name} example of {Path(__file__).name}"
@@ -264,3 +362,6 @@ def test_registered_blocks_are_pytrees_of_the_block_interfaces():
         assert isinstance(m.controller, anic.Controller) and isinstance(m.observer, anic.Observer), name
         assert jax.tree_util.tree_leaves(m.controller) and jax.tree_util.tree_leaves(m.observer), name
         assert isinstance(m.plant.environment, anic.Environment)
+    for name in anic.FORCE_LAWS:
+        law = anic.build({**cfg, "controller.force_law": name}).controller.law
+        assert isinstance(law, anic.ContactLaw) and type(law).__name__ != "ContactLaw", name

@@ -4,14 +4,16 @@ The public API (everything the ``anic`` command does is available from here; doc
 draws the package):
 
 - scenarios: :func:`resolve`, :func:`load_scenario`, :func:`to_toml`, :data:`SCHEMA`, :data:`FIXES`,
-  :data:`PRESETS`; the registries of blocks :data:`CONTROLLERS`, :data:`OBSERVERS`, :data:`ENVIRONMENTS`
+  :data:`PRESETS`; the registries of blocks :data:`CONTROLLERS`, :data:`OBSERVERS`, :data:`ENVIRONMENTS`,
+  :data:`FORCE_LAWS` (the ANIC's contact laws, ``controller.force_law``)
 - numerics: :func:`build`, :func:`simulate`, :func:`simulate_batch`, :func:`stack`, :class:`Model`,
   :data:`SIGNALS`, :func:`signal_table`
 - runs and studies: :func:`run`, :func:`write_run`, :func:`read_run`, :class:`RunResult`,
   :func:`compute_metrics`, :func:`compare`, :func:`run_study` (Monte Carlo), :func:`tune` (CMA-ES),
   :func:`write_report` (one self-contained HTML page of any result directory, ``anic report``)
 - blocks to build on: :class:`Controller`, :class:`Observer` (with :class:`ControlInputs`,
-  :class:`ObserverInputs`, :class:`Estimate`), :class:`Environment`; :func:`pytree` / :func:`static`
+  :class:`ObserverInputs`, :class:`Estimate`), :class:`Environment`, :class:`ContactLaw` (the ANIC's
+  normal-force channel); :func:`pytree` / :func:`static`
   (the frozen-dataclass decorator their parameters need)
 - robots: :class:`Planar2`, :class:`Chain`, :func:`load_robot` (an n-joint chain from a URDF, needs
   ``anic[urdf]``), :func:`check_robot`, :func:`with_robot` (another arm in the same engine)
@@ -35,6 +37,7 @@ from .control.blocks import Controller as Controller
 from .control.blocks import Estimate as Estimate
 from .control.blocks import Observer as Observer
 from .control.blocks import ObserverInputs as ObserverInputs
+from .control.controller import ContactLaw as ContactLaw
 from .engine import SIGNALS as SIGNALS
 from .engine import Model as Model
 from .engine import signal_table as signal_table
@@ -57,6 +60,7 @@ from .scenario.build import build as build
 from .scenario.build import with_robot as with_robot
 from .scenario.registry import CONTROLLERS as CONTROLLERS
 from .scenario.registry import ENVIRONMENTS as ENVIRONMENTS
+from .scenario.registry import FORCE_LAWS as FORCE_LAWS
 from .scenario.registry import OBSERVERS as OBSERVERS
 from .scenario.resolve import load_scenario as load_scenario
 from .scenario.resolve import resolve as resolve
@@ -80,6 +84,7 @@ __all__ = [
     "CONTROLLERS",
     "ENVIRONMENTS",
     "FIXES",
+    "FORCE_LAWS",
     "METRICS",
     "OBSERVERS",
     "PRESETS",
@@ -89,6 +94,7 @@ __all__ = [
     "ArgumentError",
     "Chain",
     "ConfigError",
+    "ContactLaw",
     "ControlInputs",
     "Controller",
     "Environment",

@@ -120,7 +120,7 @@ def task_axis_names(d: int) -> list[str]:
 
 def task_signals(m: Model) -> frozenset[str]:
     """The names among :func:`signal_table` that are per task axis: the core's and the blocks' own."""
-    return TASK_SIGNALS | type(m.controller).TASK_SIGNALS | type(m.observer).TASK_SIGNALS
+    return TASK_SIGNALS | m.controller.task_signals() | m.observer.task_signals()
 
 
 def signal_table(m: Model) -> dict[str, tuple[str, str]]:
@@ -128,7 +128,7 @@ def signal_table(m: Model) -> dict[str, tuple[str, str]]:
     observer's own (their ``SIGNALS``). A block output may not reuse another signal's name."""
     table = dict(SIGNALS)
     for block in (m.controller, m.observer):
-        for name, meta in type(block).SIGNALS.items():
+        for name, meta in block.signals().items():
             if name in table:
                 raise ValueError(f"{type(block).__name__} records {name!r}, a name the loop already records; rename it")
             table[name] = meta
@@ -155,7 +155,7 @@ _REF = ("X_r", "dX_r", "F_d")
 
 def _raw_names(m: Model) -> tuple[str, ...]:
     """The names recorded inside the loop: the core, then the controller's and the observer's own."""
-    return _RAW + tuple(type(m.controller).SIGNALS) + tuple(type(m.observer).SIGNALS)
+    return _RAW + tuple(m.controller.signals()) + tuple(m.observer.signals())
 
 
 def weights_of(m: Model, os_, cs) -> dict:
@@ -229,8 +229,8 @@ def control_step(m: Model, k, ps, os_, cs, aux, refs=None):
         F_e=F_e,
         F_meas=F_m,
         u=u,
-        **{k_: out[k_] for k_ in ("X_r", "dX_r", "F_d", *CORE_OUTPUTS, *type(m.controller).SIGNALS)},
-        **{k_: obs_out[k_] for k_ in type(m.observer).SIGNALS},
+        **{k_: out[k_] for k_ in ("X_r", "dX_r", "F_d", *CORE_OUTPUTS, *m.controller.signals())},
+        **{k_: obs_out[k_] for k_ in m.observer.signals()},
     )
     return ps2, os2, cs2, dict(F_filt=F_filt, u_queue=queue), u, rec
 

@@ -75,7 +75,7 @@ class RealtimeController:
         _, os0, cs0, _ = init_state(m)
         x0, unravel = ravel_pytree((os0, cs0))
 
-        info_keys = ("X_r", "dX_r", "F_d", *CORE_OUTPUTS, *type(m.controller).SIGNALS)
+        info_keys = ("X_r", "dX_r", "F_d", *CORE_OUTPUTS, *m.controller.signals())
 
         a_mon = m.dt / CONTACT_SETTLE_S
 

@@ -405,7 +405,7 @@ def closed_loop(
     ctrl = controller or RealtimeController(cfg)
     ctrl.reset()
     n = arm.n_steps
-    own = tuple(k for k in type(ctrl.model.controller).SIGNALS if np.shape(ctrl.model.q0) == (2,))
+    own = tuple(k for k in ctrl.model.controller.signals() if np.shape(ctrl.model.q0) == (2,))
     names = ("q", "dq", "i", "dq_hat", "i_hat", "X", "F_e", "u", "X_r", "F_d", "F_ref", "contact")
     rec = {k: np.full((n, 2), np.nan) for k in names}
     info_keys = ("X_r", "F_d", "F_ref", "contact", *own)

@@ -84,10 +84,19 @@ class Controller(Pytree, ABC):
 
     :attr:`SIGNALS` names the outputs of ``step`` the engine records beside the common core, with
     unit and description; they must not reuse a core signal's name. :attr:`TASK_SIGNALS` says
-    which of them are per task axis (columns ``_n``, ``_t1``, ...) rather than per joint (``_1``, ...)."""
+    which of them are per task axis (columns ``_n``, ``_t1``, ...) rather than per joint (``_1``, ...).
+    The engine asks :meth:`signals` and :meth:`task_signals`, which a block with sub-blocks extends."""
 
     SIGNALS: ClassVar[dict[str, tuple[str, str]]] = {}
     TASK_SIGNALS: ClassVar[frozenset[str]] = frozenset()
+
+    def signals(self) -> dict[str, tuple[str, str]]:
+        """The outputs this block records (its class's :attr:`SIGNALS`, and a sub-block's, e.g. the ANIC's contact law)."""
+        return dict(type(self).SIGNALS)
+
+    def task_signals(self) -> frozenset[str]:
+        """Which of :meth:`signals` are per task axis."""
+        return type(self).TASK_SIGNALS
 
     @abstractmethod
     def init(self, n: int) -> Any:
@@ -110,6 +119,14 @@ class Observer(Pytree, ABC):
 
     SIGNALS: ClassVar[dict[str, tuple[str, str]]] = {}
     TASK_SIGNALS: ClassVar[frozenset[str]] = frozenset()
+
+    def signals(self) -> dict[str, tuple[str, str]]:
+        """The outputs this block records (its class's :attr:`SIGNALS`)."""
+        return dict(type(self).SIGNALS)
+
+    def task_signals(self) -> frozenset[str]:
+        """Which of :meth:`signals` are per task axis."""
+        return type(self).TASK_SIGNALS
 
     @abstractmethod
     def init(self, q0: Vec) -> Any:

@@ -205,7 +205,12 @@ class ANIC(Controller):
     TASK_SIGNALS: ClassVar[frozenset[str]] = frozenset({"z1", "nn1"})
 
     def signals(self) -> dict[str, tuple[str, str]]:
-        return {**type(self).SIGNALS, **type(self.law).SIGNALS}
+        """The ANIC's outputs and its contact law's (a law may not reuse an ANIC signal's name)."""
+        own, law = type(self).SIGNALS, type(self.law).SIGNALS
+        clash = set(own) & set(law)
+        if clash:
+            raise ValueError(f"{type(self.law).__name__} records {sorted(clash)}, names the ANIC already records; rename them")
+        return {**own, **law}
 
     def task_signals(self) -> frozenset[str]:
         return type(self).TASK_SIGNALS | type(self.law).TASK_SIGNALS
