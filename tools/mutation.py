@@ -51,7 +51,9 @@ EX_BEGIN, EX_END = "<!-- examples:begin -->", "<!-- examples:end -->"
 U = "tests/unit/"
 #: module -> the unit-test files that cover it
 MODULES: dict[str, list[str]] = {
-    "controller": [U + "test_controller_step.py"],
+    "controller": [U + "test_controller_step.py", U + "test_force_loop.py"],
+    "law_stiffness": [U + "test_controller_step.py"],
+    "law_robust": [U + "test_force_loop.py"],
     "observer": [U + "test_observer_rates.py"],
     "plant": [U + "test_plant_rhs.py"],
     "motor": [U + "test_plant_rhs.py"],
@@ -67,6 +69,8 @@ MODULES: dict[str, list[str]] = {
 #: module -> its file under src/anic (docs/architecture.md draws the floors)
 FILES = {
     "controller": "control/controller.py",
+    "law_stiffness": "control/laws/stiffness.py",
+    "law_robust": "control/laws/robust.py",
     "observer": "control/observer.py",
     "rbf": "control/rbf.py",
     "baselines": "control/baselines/common.py",

@@ -329,3 +329,32 @@ def test_a_tilted_wall_is_the_inner_wall_turned():
     assert F[1] == pytest.approx(np.sin(th) * Fn, rel=1e-12) and float(w.penetration(X)) == pytest.approx(Xw[0] - 1.3)
     assert float(F @ dX) == pytest.approx(float(np.asarray(kv.force(Xw, R @ dX)) @ (R @ dX)), rel=1e-12)
     assert float(w.energy(X)) == pytest.approx(0.5 * 2000.0 * (Xw[0] - 1.3) ** 2, rel=1e-12)
+
+
+def test_a_sample_updates_the_push_statistics_from_the_previous_samples(params):
+    """D28g through the whole step: δF_k = F_k − F_(k−1) with the force measured one sample *before* (not the
+    history this sample writes), δP_(k−1) = P_(k−1) − P_(k−2), both from the state the sample starts in."""
+    X_r, dX_r, F_d, q, x2h, x3h, F_e = _inputs(params, 47.0)
+    s = _with(_contact_state(params), F_prev=np.array([40.0, 30.0]), s_prev=np.array([52.0, 0.0]))
+    s = _with(s, push_stats=np.array([0.1, 0.2, 49.0, 0.3, 0.4]))
+    new, _, _ = _step(params, s, X_r, dX_r, F_d, q, x2h, x3h, F_e)
+    a = DT / float(params.law.tau_stiffness)
+    dF, dP = 47.0 - 40.0, 52.0 - 49.0
+    old = np.array([0.1, 0.2, 49.0, 0.3, 0.4])
+    want = old + a * (np.array([dF * dP, dP * dP, 52.0, dF, dP]) - old)
+    want[2] = 52.0
+    np.testing.assert_allclose(np.asarray(new.law.push_stats), want, rtol=1e-12)
+    assert np.asarray(new.law.F_prev).tolist() == [47.0, 40.0]
+    # and the sample's F_d and X are kept for the next one's force-rate feed-forward and finite difference
+    assert float(new.law.F_d_prev) == F_d[0] and np.allclose(np.asarray(new.law.X_prev), fk(robot_dict(params.robot), q), rtol=0, atol=0)
+
+
+def test_the_force_reference_ramps_with_the_laws_own_time_constant(params):
+    """After an entry the offset F_ref − F_d = (F_e − F_d)|entry decays with the robust law's tau_force_ramp (0.1 s),
+    not the ANIC's tau_force (0.05 s, the other laws')."""
+    assert float(params.law.tau_force_ramp) == 0.1 and float(params.tau_force) == 0.05
+    X_r, dX_r, F_d, q, x2h, x3h, _ = _inputs(params)
+    s = _with(params.init(2), started=np.array(1.0))
+    new, _, out = _step(params, s, X_r, dX_r, F_d, q, x2h, x3h, np.array([12.0, 0.0]))
+    assert float(out["contact"][0]) == 1.0 and float(out["F_ref"][0]) == pytest.approx(12.0)
+    assert float(new.f_offset[0]) == pytest.approx((12.0 - 50.0) * np.exp(-DT / 0.1), rel=1e-12)
