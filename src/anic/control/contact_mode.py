@@ -62,8 +62,8 @@ def update_mode(contact, F_e, X_r, wall: WallModel, X=None, dX_r=None, F_d=None)
 
 
 def update_mode_measured(contact, F_e, X_r, X, dX_r, low_time, F_on, F_off, t_lost, dt):
-    """The contact mode from what the arm measures (D29, ``fixes.force_mode_rule``; replaces the rule
-    of :func:`update_mode`, which needs the wall's position).
+    """The contact mode from what the arm measures (the robust contact law's rule, D29; it replaces the
+    rule of :func:`update_mode`, which needs the wall's position).
 
     Along the normal, with the measured force F_n = F_e[0] [N], the reference x_r, ẋ_r and the arm's x:
 

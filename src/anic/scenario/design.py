@@ -1,4 +1,4 @@
-"""Gains designed from the nominal model: ``controller.design = "auto"`` (issue 20, point 3).
+"""Gains designed from the nominal model: ``controller.design = "auto"`` (docs/own-arm.md).
 
 The paper gives one set of gains for one arm (Table 1). On another arm they can diverge within 0.1 s
 (two 1 kg rods: the velocity loop K_c1 / m is 3x faster than on the paper's arm). The rules below

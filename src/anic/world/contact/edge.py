@@ -1,6 +1,6 @@
 """A surface that ends: any contact model, cut off smoothly along the first tangent of the wall's frame
-(a table's edge, a gap; issue 19's test of what a controller does when the force is lost while its
-reference is still past the wall)."""
+(a table's edge, a gap): what a controller does when the force is lost while its reference is still past
+the wall is then a run of its own (docs/contact.md)."""
 
 from __future__ import annotations
 

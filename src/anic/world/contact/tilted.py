@@ -1,6 +1,7 @@
 """A surface turned against the frame the controllers work in: any contact model, seen through a rotation
 (a table drawn a few degrees off the one the controllers are told of, ``environment.normal`` against
-``controller.normal_nominal``; issue 19: no controller reads the actual or a drawn wall)."""
+``controller.normal_nominal``): the plant touches the turned surface while every controller still works in the
+frame it was told of, since no controller reads the actual or a drawn wall."""
 
 from __future__ import annotations
 
