@@ -10,7 +10,11 @@ minimum over the reps. Measured, with the public API both trees share:
 - ``case1``: one 50 s Case 1 run, ``anic.simulate`` after compilation (what ``anic run`` times);
 - ``puma3``: the same for the PUMA 560 preset (three joints, URDF);
 - ``study``: a 64-run Monte Carlo study of Case 1's declared perturbation set, 50 s each, batch 32 on
-  one device (``run_study``, warmed up by one 32-run study of the same shapes first).
+  one device (``run_study``, warmed up by one 32-run study of the same shapes first);
+- ``kernels``, ``kernels_05``: the compiled Case 1 program's instructions outside XLA's fusions (each one
+  kernel launch or a copy: what one sample's CPU cost scales with, docs/performance.md), under the default
+  contact law and under the 0.5 scheme's (``controller.force_law = "stiffness"``; in a tree before 0.10
+  ``fixes.robust_force_loop = fixes.force_mode_rule = false``); a count, not seconds, the same every rep.
 """
 
 from __future__ import annotations
@@ -26,13 +30,27 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parents[1] / "src"
 
 CHILD = r"""
-import json, sys, tempfile, time
+import json, re, sys, tempfile, time
 import jax
 import anic
 from anic.studies import montecarlo as mc
 what = sys.argv[1]
 out = {}
-if what in ("case1", "puma3"):
+if what.startswith("kernels"):
+    from anic import engine
+    ov = {"simulation.duration": 1.0}
+    if what == "kernels_05":
+        ov.update({"controller.force_law": "stiffness"} if "FORCE_LAWS" in dir(anic) else {"fixes.robust_force_loop": False, "fixes.force_mode_rule": False})
+    fn, _ = engine.compiled(anic.build(anic.resolve("case1", ov)))
+    n = 0
+    for comp in re.split(r"\n(?=\S)", fn.as_text()):
+        head = comp.split("\n", 1)[0]
+        if "fused" in head or head.startswith("HloModule"):
+            continue
+        n += sum(1 for line in comp.split("\n")[1:] if re.match(r"\s+(ROOT )?%\S+ = ", line)
+                 and not re.search(r"= \S+ (parameter|constant|get-tuple-element|tuple|bitcast)\(", line))
+    out["s"] = n
+elif what in ("case1", "puma3"):
     m = anic.build(anic.resolve(what))
     jax.block_until_ready(anic.simulate(m))  # compile
     t0 = time.perf_counter()
@@ -65,7 +83,7 @@ def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--other", required=True, type=Path, help="the other tree's src/ folder (holding anic/)")
     ap.add_argument("--reps", type=int, default=5)
-    ap.add_argument("--only", nargs="+", default=["case1", "puma3", "study"])
+    ap.add_argument("--only", nargs="+", default=["case1", "puma3", "study", "kernels", "kernels_05"])
     a = ap.parse_args(argv)
     rows = []
     for what in a.only:
@@ -77,15 +95,15 @@ def main(argv=None) -> None:
         mn = {k: min(v) for k, v in times.items()}
         rows.append((what, med, mn))
         print(
-            f"{what}: this {med['this']:.3f} s (min {mn['this']:.3f}), other {med['other']:.3f} s (min {mn['other']:.3f}), "
+            f"{what}: this {med['this']:.3f} (min {mn['this']:.3f}), other {med['other']:.3f} (min {mn['other']:.3f}), "
             f"ratio {med['this'] / med['other']:.3f} (min {mn['this'] / mn['other']:.3f})",
             flush=True,
         )
-    print("\n| measurement | this tree, median (min) | other tree, median (min) | ratio of medians (of minima) |")
+    print("\n| measurement (s; kernels: a count) | this tree, median (min) | other tree, median (min) | ratio of medians (of minima) |")
     print("|---|---:|---:|---:|")
     for what, med, mn in rows:
         print(
-            f"| {what} | {med['this']:.3f} s ({mn['this']:.3f}) | {med['other']:.3f} s ({mn['other']:.3f}) | "
+            f"| {what} | {med['this']:.3f} ({mn['this']:.3f}) | {med['other']:.3f} ({mn['other']:.3f}) | "
             f"{med['this'] / med['other']:.3f} ({mn['this'] / mn['other']:.3f}) |"
         )
 
