@@ -65,7 +65,9 @@ class NAO(Observer):
     motor_model: bool = static(default=True)
     update_law: bool = static(default=True)
     learn: bool = static(default=True)
-    scaled_inputs: bool = static(default=True)  # D23 (Table 1: raw)
+    scaled_inputs: bool = static(
+        default=True
+    )  # the network inputs scaled into its centres' range, so that the Gaussians respond (D23; Table 1: raw)
 
     SIGNALS: ClassVar[dict[str, tuple[str, str]]] = {"nn_o": ("-", "observer network output Ŵ_o^T φ_o (3n)")}
 
