@@ -177,3 +177,15 @@ def test_world_and_control_never_read_a_scenario_key(name):
             if isinstance(node, ast.Constant) and isinstance(node.value, str) and node.value in SCHEMA:
                 found.append(f"{path.relative_to(SRC)}:{node.lineno}: {node.value!r}")
     assert not found, "\n".join(found)
+
+
+def test_the_controllers_room_reads_as_short_stages():
+    """Every function of the ANIC's room (control/controller.py and its contact laws) is at most 60 lines: the
+    step is a row of named stages, not one body with the laws woven through it (issue 28)."""
+    files = [SRC / "control" / "controller.py", *sorted((SRC / "control" / "laws").glob("*.py"))]
+    long = []
+    for path in files:
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) and node.end_lineno - node.lineno + 1 > 60:
+                long.append(f"{path.name}:{node.name} ({node.end_lineno - node.lineno + 1} lines)")
+    assert not long, long
