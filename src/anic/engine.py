@@ -45,6 +45,7 @@ from ._setup import configure, on_release
 from ._types import Scalar, Vec
 from .control import reference as ref_mod
 from .control.blocks import CORE_OUTPUTS, ControlInputs, Controller, Observer, ObserverInputs
+from .world import drive
 from .world import plant as plant_mod
 from .world import sensors as sens
 
@@ -61,7 +62,7 @@ class Model(Pytree):
     controller: Controller  # a controller block (anic.control.blocks.Controller): the ANIC or a baseline
     reference: ref_mod.Reference
     sensors: sens.SensorParams
-    actuator: sens.ActuatorParams
+    actuator: drive.ActuatorParams
     q0: Vec  # [rad]
     dq0: Vec  # [rad/s]
     i0: Vec  # [A]
@@ -180,7 +181,7 @@ def update(m: Model, k, os_, cs, q_m, F_m, refs=None, x2=None, x3=None):
     x3 = est.i if x3 is None else x3
     inputs = ControlInputs(X_r=X_r, dX_r=dX_r, F_d=F_d, q=q_m, dq_hat=x2, i_hat=x3, F_e=F_m, dt=m.dt)
     cs2, u_cmd, out = m.controller.step(cs, inputs)
-    return cs2, sens.saturate(m.actuator, u_cmd), dict(out, X_r=X_r, dX_r=dX_r, F_d=F_d)
+    return cs2, drive.saturate(m.actuator, u_cmd), dict(out, X_r=X_r, dX_r=dX_r, F_d=F_d)
 
 
 def nominal_robot(m: Model):

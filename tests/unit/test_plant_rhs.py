@@ -8,9 +8,9 @@ import pytest
 from _hand import coriolis, fk, gravity, jac, mass, np_tree, robot_dict
 
 import anic
+from anic.world import drive
 from anic.world import motor as motor_mod
 from anic.world import plant as plant_mod
-from anic.world import sensors as sens
 
 
 @pytest.fixture(scope="module")
@@ -121,7 +121,7 @@ def test_rk4_step_equals_the_classic_scheme(plant, substeps):
 
 
 def test_current_limit_stops_the_current_growing_beyond_the_limit(plant):
-    act = sens.ActuatorParams(np.asarray(0.0), np.asarray(2.0), limit_current=True)
+    act = drive.ActuatorParams(np.asarray(0.0), np.asarray(2.0), limit_current=True)
     p = plant.replace(actuator=act)
     i = np.array([2.0, -1.1])  # joint 1 at the limit and pushed further, joint 2 inside it
     for u in (np.array([300.0, -8.0]), np.array([-300.0, 80.0])):
@@ -134,12 +134,12 @@ def test_current_limit_stops_the_current_growing_beyond_the_limit(plant):
     ineg = np.array([-2.5, 0.0])
     d = plant_mod.rhs(p, T, plant_mod.PlantState(Q, DQ, ineg), np.array([-300.0, 0.0]))
     assert float(d.i[0]) == 0.0  # beyond -I_max and pushed further negative
-    assert np.asarray(sens.limit_current_rate(act.replace(limit_current=False), i, np.array([5.0, 5.0]))).tolist() == [5.0, 5.0]
+    assert np.asarray(drive.limit_current_rate(act.replace(limit_current=False), i, np.array([5.0, 5.0]))).tolist() == [5.0, 5.0]
 
 
 def test_rk4_step_holds_the_current_within_the_limit(plant):
     """A step that starts below I_max ends at most at I_max (the rate rule alone overshoots)."""
-    act = sens.ActuatorParams(np.asarray(0.0), np.asarray(2.0), limit_current=True)
+    act = drive.ActuatorParams(np.asarray(0.0), np.asarray(2.0), limit_current=True)
     p = plant.replace(actuator=act)
     x0 = plant_mod.PlantState(Q, DQ, np.array([1.5, -1.5]))
     u = np.array([900.0, -900.0])  # di/dt ~ ±3e4 A/s: one unlimited step would end near ±30 A
@@ -151,7 +151,7 @@ def test_rk4_step_holds_the_current_within_the_limit(plant):
     want = _hand_rk4(plant, T, (Q, DQ, np.array([1.5, -1.5])), np.array([5.0, -5.0]), 1e-3, 1)
     assert np.all(np.abs(want[2]) < 2.0)
     np.testing.assert_allclose(np.asarray(inside.i), want[2], rtol=1e-12)
-    np.testing.assert_array_equal(np.asarray(sens.clamp_current(None, np.array([9.0]))), [9.0])
+    np.testing.assert_array_equal(np.asarray(drive.clamp_current(None, np.array([9.0]))), [9.0])
 
 
 def test_stored_energy_away_from_the_wall_has_no_wall_term(plant):

@@ -1,4 +1,4 @@
-"""Sensors and actuator limits (anic.world.sensors, docs/realism.md) by value: encoder, seeded noise,
+"""Sensors and actuator limits (anic.world.sensors, anic.world.drive, docs/realism.md) by value: encoder, seeded noise,
 force filter, voltage clip, current limit, the delay queue, and the flags from the scenario keys."""
 
 from __future__ import annotations
@@ -10,6 +10,7 @@ import pytest
 import anic
 from anic import engine
 from anic.scenario import parts
+from anic.world import drive
 from anic.world import sensors as sens
 
 
@@ -68,10 +69,10 @@ def test_measure_by_value():
 
 def test_voltage_limit_clips_symmetrically():
     _, ap = _from_config(_cfg(actuator__voltage_limit=48.0))
-    np.testing.assert_array_equal(np.asarray(sens.saturate(ap, np.array([60.0, -50.0]))), [48.0, -48.0])
-    np.testing.assert_array_equal(np.asarray(sens.saturate(ap, np.array([47.0, -3.0]))), [47.0, -3.0])
+    np.testing.assert_array_equal(np.asarray(drive.saturate(ap, np.array([60.0, -50.0]))), [48.0, -48.0])
+    np.testing.assert_array_equal(np.asarray(drive.saturate(ap, np.array([47.0, -3.0]))), [47.0, -3.0])
     _, off = _from_config(_cfg())
-    np.testing.assert_array_equal(np.asarray(sens.saturate(off, np.array([600.0, -500.0]))), [600.0, -500.0])
+    np.testing.assert_array_equal(np.asarray(drive.saturate(off, np.array([600.0, -500.0]))), [600.0, -500.0])
 
 
 @pytest.mark.parametrize("d", [1, 3])
@@ -102,7 +103,7 @@ def test_small_limits_and_counts_switch_the_options_on():
 def test_params_made_by_hand_are_ideal_by_default():
     import dataclasses
 
-    d = {f.name: f.default for c in (sens.SensorParams, sens.ActuatorParams) for f in dataclasses.fields(c) if f.metadata.get("static")}
+    d = {f.name: f.default for c in (sens.SensorParams, drive.ActuatorParams) for f in dataclasses.fields(c) if f.metadata.get("static")}
     assert d == dict(quantise=False, noisy=False, filtered=False, delay_samples=0, limit_voltage=False, limit_current=False)
 
 
@@ -118,5 +119,5 @@ def test_params_made_by_hand_are_ideal_by_default():
     ],
 )
 def test_current_rate_rule(i, di, want):
-    ap = sens.ActuatorParams(np.asarray(0.0), np.asarray(2.0), limit_current=True)
-    assert float(sens.limit_current_rate(ap, np.array([i]), np.array([di]))[0]) == want
+    ap = drive.ActuatorParams(np.asarray(0.0), np.asarray(2.0), limit_current=True)
+    assert float(drive.limit_current_rate(ap, np.array([i]), np.array([di]))[0]) == want

@@ -45,6 +45,7 @@ from ..control.blocks import ObserverInputs
 from ..control.contact_mode import update_mode_measured
 from ..engine import Model, _healthy, delayed, init_state, nominal_robot, references, state_inputs, update
 from ..metrics import CONTACT_SETTLE_S, FREE_AFTER_S, OBSERVER_AFTER_S
+from ..world import drive
 from ..world import plant as plant_mod
 from ..world import sensors as sens
 
@@ -152,7 +153,7 @@ def step(m: Model, task: Task, s: EnvState, action, residual: bool = False):
         cs2, u_model, _ = update(m, k, os_, cs, s.q_m, s.F_m, s.refs, x2=x2, x3=x3)
     else:
         cs2, u_model = cs, jnp.zeros_like(ps.q)
-    u_cmd = sens.saturate(m.actuator, jnp.clip(u_model + action, -task.u_bound, task.u_bound))
+    u_cmd = drive.saturate(m.actuator, jnp.clip(u_model + action, -task.u_bound, task.u_bound))
     u, queue = delayed(m, aux["u_queue"], u_cmd)
     os2, _ = m.observer.step(os_, ObserverInputs(q=s.q_m, u=u, F_e=s.F_m, dt=m.dt))
     ps2 = plant_mod.rk4_step(m.plant, t, ps, u, m.dt, m.substeps)

@@ -21,12 +21,13 @@ from ..control.rbf import RBF, diagonal_centers
 from ..control.redundancy import Posture, posture
 from ..control.reference import Reference, natural_spline, plane_basis
 from ..errors import ConfigError
+from ..world.drive import ActuatorParams
 from ..world.motor import MotorParams
 from ..world.plant import Disturbance
 from ..world.robots.base import Armature, Framed, wall_frame
 from ..world.robots.planar2 import Planar2
 from ..world.robots.pose import PoseTask
-from ..world.sensors import ActuatorParams, SensorParams
+from ..world.sensors import SensorParams
 from .arm import is_pose, robot_chain, task_dim, task_model
 
 __all__ = [

@@ -20,9 +20,9 @@ import jax.numpy as jnp
 from .._pytree import Pytree, pytree
 from .._types import Scalar, Vec
 from .contact import Environment
+from .drive import ActuatorParams, clamp_current, limit_current_rate
 from .motor import MotorParams, current_rate, torque
 from .robots.base import RobotModel, forward_dynamics, matvec, potential_energy, rmatvec
-from .sensors import ActuatorParams, clamp_current, limit_current_rate
 
 
 @pytree
@@ -65,7 +65,7 @@ class PlantParams(Pytree):
     v_smooth: Scalar
     disturbance: Disturbance
     environment: Environment
-    actuator: ActuatorParams | None = None  # current limit of the drive (sensors.py), None = ideal
+    actuator: ActuatorParams | None = None  # current limit of the drive (drive.py), None = ideal
 
 
 def friction(p: PlantParams, dq):
@@ -95,7 +95,7 @@ def rk4_step(p: PlantParams, t, x: PlantState, u, dt, substeps: int = 1) -> Plan
     """Advance the plant by dt with u held constant (ZOH), ``substeps`` classic RK4 steps.
 
     With a current limit (``p.actuator``), the current is also held within ±I_max at the end of
-    each step: the rate rule of :func:`anic.world.sensors.limit_current_rate` alone acts on the stages,
+    each step: the rate rule of :func:`anic.world.drive.limit_current_rate` alone acts on the stages,
     and a step that starts below the limit would overshoot it on a fast transient (16 A against a
     4 A limit at the first sample of Case 1, where di/dt ≈ 3·10⁴ A/s)."""
     h = dt / substeps

@@ -1,6 +1,6 @@
-"""Sensors and actuator limits: what the controller measures and what the motors receive.
+"""Sensors: what the controller measures (the drive, what the motors receive, is :mod:`anic.world.drive`).
 
-All off in the paper's presets (ideal sensors, unlimited voltage). Each option is switched on
+All off in the paper's presets (ideal sensors). Each option is switched on
 by a static flag set when the model is built (so an ideal run pays nothing for it), while
 its size is an array leaf (so Monte Carlo studies can vary it without recompiling).
 
@@ -9,11 +9,6 @@ encoder of N counts per turn (step 2π/N). Measured force: $F_m = F_e + n_F$, th
 low-pass $\\tau_F \\dot F_f = F_m - F_f$ (discretised exactly at dt). The noise of sample k is
 drawn from ``fold_in(PRNGKey(seed), k)``: the same seed gives the same noise, whatever runs
 before or beside it.
-
-Actuators: the voltage is clipped to ±V_max; a current limit stops the armature current from
-growing beyond ±I_max (the drive cuts the voltage back; in the plant's RHS, dI/dt = 0 at the limit,
-and the current is held within ±I_max at the end of every integration step); a delay
-of d samples applies at t_k the voltage computed at t_(k-d) (zero before the first).
 """
 
 from __future__ import annotations
@@ -37,15 +32,6 @@ class SensorParams(Pytree):
     filtered: bool = static(default=False)
 
 
-@pytree
-class ActuatorParams(Pytree):
-    voltage_limit: Scalar  # V
-    current_limit: Scalar  # A
-    delay_samples: int = static(default=0)
-    limit_voltage: bool = static(default=False)
-    limit_current: bool = static(default=False)
-
-
 def measure(p: SensorParams, F_filt, k, q, F_e, dt):
     """Measured (q_m, F_m) at sample k and the new filter state."""
     if p.noisy:
@@ -60,22 +46,3 @@ def measure(p: SensorParams, F_filt, k, q, F_e, dt):
         F_filt = F_filt + a * (F_e - F_filt)
         F_e = F_filt
     return q, F_e, F_filt
-
-
-def saturate(p: ActuatorParams, u):
-    """Voltage limit ±V_max (no-op when off)."""
-    return jnp.clip(u, -p.voltage_limit, p.voltage_limit) if p.limit_voltage else u
-
-
-def clamp_current(p: ActuatorParams | None, i):
-    """The current held within ±I_max (the drive's limiter; identity without a limit)."""
-    if p is None or not p.limit_current:
-        return i
-    return jnp.clip(i, -p.current_limit, p.current_limit)
-
-
-def limit_current_rate(p: ActuatorParams, i, di):
-    """Current limit: dI/dt may not push |I| beyond I_max."""
-    if not p.limit_current:
-        return di
-    return jnp.where((jnp.abs(i) >= p.current_limit) & (di * i > 0), 0.0, di)
