@@ -32,7 +32,7 @@ inside the loop, so that its memory is O(batch) (docs/performance.md).
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -136,16 +136,45 @@ def signal_table(m: Model) -> dict[str, tuple[str, str]]:
     return table
 
 
-def init_state(m: Model):
+class State(NamedTuple):
+    """The states of a run (a pytree; it unpacks as ``ps, os_, cs, aux``)."""
+
+    plant: plant_mod.PlantState
+    observer: Any  # the observer block's state
+    controller: Any  # the controller block's state
+    aux: dict  # F_filt: the force filter's output [N]; u_queue: the drive's queue of delayed voltages [V]
+
+
+class LoopCarry(NamedTuple):
+    """What the time loop carries from sample to sample."""
+
+    k: Any  # the sample index (int64)
+    state: Any  # the run's :class:`State`, or (:func:`_run`) the same packed into one vector
+    diverged: Any  # bool: a sample has broken the divergence rule (the states are held since)
+    t_div: Any  # [s] the time of that sample (NaN until then)
+
+
+class Run(NamedTuple):
+    """What :func:`simulate` returns (it unpacks as ``signals, weights, diverged, diverged_at_s, final``)."""
+
+    signals: dict  # name -> (n_steps, ...) array (:func:`signal_table`)
+    weights: dict  # the blocks' network weights every ``weights_every`` samples, and their times "t" [s]
+    diverged: Any  # bool
+    diverged_at_s: Any  # [s], NaN if it did not diverge
+    final: dict  # the final plant, observer and controller states
+
+
+def init_state(m: Model) -> State:
     """Initial (plant, observer, controller, auxiliary) states of a run.
 
     The auxiliary state holds the force-filter output and the queue of delayed voltages."""
     n = m.q0.shape[0]
-    ps = plant_mod.PlantState(m.q0, m.dq0, m.i0)
-    os_ = m.observer.init(m.q0)
-    cs = m.controller.init(n)
-    aux = dict(F_filt=jnp.zeros(n), u_queue=jnp.zeros((m.actuator.delay_samples, n)))
-    return ps, os_, cs, aux
+    return State(
+        plant=plant_mod.PlantState(m.q0, m.dq0, m.i0),
+        observer=m.observer.init(m.q0),
+        controller=m.controller.init(n),
+        aux=dict(F_filt=jnp.zeros(n), u_queue=jnp.zeros((m.actuator.delay_samples, n))),
+    )
 
 
 #: Core signals recorded inside the loop (before the blocks' own); the others of SIGNALS are derived after it.
@@ -275,7 +304,7 @@ def _advance(m: Model, k, carried, div, t_div, refs, unravel=None):
     ``vmap``, where packing copies become the larger cost; docs/performance.md)."""
     ps, os_, cs, aux = unravel(carried) if unravel is not None else carried
     ps2, os2, cs2, aux2, u, rec = control_step(m, k, ps, os_, cs, aux, refs)
-    new: Any = (ps2, os2, cs2, aux2)
+    new: Any = State(ps2, os2, cs2, aux2)
     if unravel is not None:
         new = ravel_pytree(new)[0]
         bad = (~div) & (~_healthy(m, (ps2, os2), u, flat=new))
@@ -287,9 +316,9 @@ def _advance(m: Model, k, carried, div, t_div, refs, unravel=None):
     return new, keep, t_div, rec, ~keep
 
 
-def _carry0(m: Model):
-    """Initial loop carry: (sample index, state, diverged, diverged_at_s)."""
-    return jnp.zeros((), jnp.int64), init_state(m), jnp.array(False), jnp.array(jnp.nan)
+def _carry0(m: Model) -> LoopCarry:
+    """The initial loop carry."""
+    return LoopCarry(k=jnp.zeros((), jnp.int64), state=init_state(m), diverged=jnp.array(False), t_div=jnp.array(jnp.nan))
 
 
 def _start(m: Model, n_samples: int, block: int):
@@ -302,41 +331,42 @@ def _start(m: Model, n_samples: int, block: int):
     return carry0, refs
 
 
-def _run(m: Model):
+def _run(m: Model) -> Run:
     B = m.weights_every
     n_blocks = -(-m.n_steps // B)
-    sizes = None
     carry0, refs = _start(m, n_blocks * B, B)
-    x0, unravel = ravel_pytree(carry0[1])
-    carry0 = (carry0[0], x0) + carry0[2:]
+    x0, unravel = ravel_pytree(carry0.state)
+    carry0 = carry0._replace(state=x0)
 
     names = _raw_names(m)
 
-    def inner(carry, refs):
-        nonlocal sizes
-        k, x, div, t_div = carry
-        x2, keep, t_div, rec, _ = _advance(m, k, x, div, t_div, refs, unravel)
-        sizes = [(name, rec[name].shape) for name in names]
-        flat = jnp.concatenate([jnp.ravel(rec[name]) for name in names])
-        return (k + 1, x2, keep, t_div), flat
+    def sample(carry: LoopCarry, refs):
+        x2, keep, t_div, rec, _ = _advance(m, carry.k, carry.state, carry.diverged, carry.t_div, refs, unravel)
+        return LoopCarry(carry.k + 1, x2, keep, t_div), rec
 
-    def outer(carry, refs):
+    # the record's layout (name, shape), from the shapes of one sample (abstract: no computation)
+    rec_shapes = jax.eval_shape(sample, carry0, jax.tree_util.tree_map(lambda a: a[0, 0], refs))[1]
+    sizes = [(name, rec_shapes[name].shape) for name in names]
+
+    def inner(carry: LoopCarry, refs):
+        carry, rec = sample(carry, refs)
+        return carry, jnp.concatenate([jnp.ravel(rec[name]) for name in names])
+
+    def outer(carry: LoopCarry, refs):
         carry, recs = jax.lax.scan(inner, carry, refs, length=B, unroll=UNROLL)
-        _, os_, cs, _ = unravel(carry[1])
+        _, os_, cs, _ = unravel(carry.state)
         return carry, (recs, weights_of(m, os_, cs))
 
-    _, os_, cs, _ = unravel(carry0[1])
+    _, os_, cs, _ = unravel(carry0.state)
     carry, (flat, weights) = jax.lax.scan(outer, carry0, refs, length=n_blocks)
     flat = flat.reshape((n_blocks * B, -1))[: m.n_steps]
     t = jnp.arange(m.n_steps) * m.dt
-    diverged, t_div = carry[2], carry[3]
     # samples at and after a divergence are NaN (the states were frozen there)
-    after = (diverged & (t >= t_div))[:, None]
+    after = (carry.diverged & (t >= carry.t_div))[:, None]
     flat = jnp.where(after, jnp.nan, flat)
     raw, i0 = {}, 0
     for name, a in zip(_REF, refs):
         raw[name] = jnp.where(after, jnp.nan, a.reshape((n_blocks * B,) + a.shape[2:])[: m.n_steps])
-    assert sizes is not None  # set while tracing the scan
     for name, shape in sizes:
         size = int(np.prod(shape))
         raw[name] = flat[:, i0 : i0 + size].reshape((m.n_steps,) + shape)
@@ -345,9 +375,9 @@ def _run(m: Model):
     w0 = weights_of(m, os_, cs)
     weights = {k: jnp.concatenate([w0[k][None], w]) for k, w in weights.items()}
     weights["t"] = (jnp.arange(0, n_blocks + 1) * B) * m.dt
-    ps_f, os_f, cs_f, _ = unravel(carry[1])
+    ps_f, os_f, cs_f, _ = unravel(carry.state)
     final = dict(plant=ps_f, observer=os_f, controller=cs_f)
-    return derived_signals(m, raw, t), weights, diverged, t_div, final
+    return Run(derived_signals(m, raw, t), weights, carry.diverged, carry.t_div, final)
 
 
 def _run_metrics(m: Model):
@@ -359,14 +389,14 @@ def _run_metrics(m: Model):
     n = m.q0.shape[0]
 
     def body(carry, _):
-        (k, x, div, t_div), acc = carry
-        x2, keep, t_div, rec, valid = _advance(m, k, x, div, t_div, None)
-        acc = met.online_update(acc, rec, k * m.dt, valid, m.actuator.voltage_limit if m.actuator.limit_voltage else 0.0)
-        return ((k + 1, x2, keep, t_div), acc), None
+        loop, acc = carry
+        x2, keep, t_div, rec, valid = _advance(m, loop.k, loop.state, loop.diverged, loop.t_div, None)
+        acc = met.online_update(acc, rec, loop.k * m.dt, valid, m.actuator.voltage_limit if m.actuator.limit_voltage else 0.0)
+        return (LoopCarry(loop.k + 1, x2, keep, t_div), acc), None
 
-    (carry, acc), _ = jax.lax.scan(body, (carry0, met.online_init(n)), None, length=m.n_steps)
+    (loop, acc), _ = jax.lax.scan(body, (carry0, met.online_init(n)), None, length=m.n_steps)
     out = met.online_finalize(acc, m.dt, pose=met.position_axes(n) < n, spatial=met.position_axes(n) >= 3)
-    out["diverged"], out["diverged_at_s"] = carry[2], carry[3]
+    out["diverged"], out["diverged_at_s"] = loop.diverged, loop.t_div
     return out
 
 
@@ -389,15 +419,16 @@ def compiled(m: Model):
     return _COMPILED[key], False
 
 
-def simulate(m: Model):
-    """Run one closed loop. Returns ``(signals, weights, diverged, diverged_at_s, final)``
-    as JAX arrays (see :func:`signal_table` for names and units). Calls :func:`anic.configure`."""
+def simulate(m: Model) -> Run:
+    """Run one closed loop. Returns a :class:`Run`, ``(signals, weights, diverged, diverged_at_s, final)``,
+    of JAX arrays (see :func:`signal_table` for names and units). Calls :func:`anic.configure`."""
     configure()
     return _run_jit(m)
 
 
-def simulate_batch(models: Model):
-    """Run a batch of models stacked along a leading axis (same static structure) under vmap."""
+def simulate_batch(models: Model) -> Run:
+    """Run a batch of models stacked along a leading axis (same static structure, :func:`stack`) under
+    vmap: a :class:`Run` whose arrays have the batch axis first."""
     configure()
     return _run_batch_jit(models)
 
