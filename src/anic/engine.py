@@ -240,7 +240,7 @@ def control_step(m: Model, k, ps, os_, cs, aux, refs=None):
     ``refs`` are :func:`references` at t_k if already evaluated."""
     t = k * m.dt
     X = m.plant.robot.fk(ps.q)
-    F_e = m.plant.environment.force(X, m.plant.robot.jacobian(ps.q) @ ps.dq)
+    F_e = plant_mod.contact_force(m.plant, ps)
     q_m, F_m, F_filt = sens.measure(m.sensors, aux["F_filt"], k, ps.q, F_e, m.dt)
     x2, x3 = state_inputs(m, ps)
     cs2, u_cmd, out = update(m, k, os_, cs, q_m, F_m, refs, x2=x2, x3=x3)
