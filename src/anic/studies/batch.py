@@ -28,7 +28,7 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from ..control.reference import position_velocity
-from ..engine import Model, simulate_metrics_batch
+from ..engine import Model, simulate_metrics_batch, stack
 from ..errors import ArgumentError, ConfigError
 from ..metrics import ONLINE_KEYS
 from ..scenario.build import build
@@ -46,7 +46,6 @@ __all__ = [
     "reference_depth",
     "result_row",
     "simulate",
-    "stack",
     "structure",
 ]
 
@@ -157,12 +156,6 @@ def structure(m: Model):
     """The static structure of a model: its tree and its leaves' shapes (what one compiled call fixes)."""
     leaves, tree = jax.tree_util.tree_flatten(m)
     return tree, tuple(np.shape(x) for x in leaves)
-
-
-def stack(models: list[Model]) -> Model:
-    """:func:`anic.engine.stack` done in NumPy: the same leaves, dtypes and structure (the compiled call
-    and its results are the same, a test checks it), 20x faster than stacking device arrays leaf by leaf."""
-    return jax.tree_util.tree_map(lambda *xs: np.stack([np.asarray(x) for x in xs]), *models)
 
 
 def mesh(devices: int) -> Mesh | None:
