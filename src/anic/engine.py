@@ -266,17 +266,13 @@ def control_step(m: Model, k, ps, os_, cs, aux, refs=None):
 
 
 def _healthy(m: Model, state, u, flat=None):
-    """True while the state is finite and the physical states, the estimate and u are within
-    ``m.max_state`` (``flat``: the same state packed into one vector, if the caller has it)."""
+    """The divergence rule (:func:`anic.metrics.bounded`) on the loop's state: True while the state is
+    finite and the physical states, the estimate and u are within ``m.max_state``. ``state`` starts
+    with the plant's and the observer's states; ``flat``: the whole state packed into one vector, if the
+    caller has it."""
     ps, os_ = state[0], state[1]
     est = m.observer.estimate(os_)
-    bound = m.max_state
-    small = jnp.concatenate([ps.q, ps.dq, ps.i, est.q, est.dq, est.i, u])
-    if flat is not None:
-        finite = jnp.all(jnp.isfinite(flat))
-    else:
-        finite = jnp.all(jnp.stack([jnp.all(jnp.isfinite(leaf)) for leaf in jax.tree_util.tree_leaves(state)]))
-    return jnp.all(jnp.abs(small) <= bound) & finite
+    return met.bounded(state if flat is None else flat, [ps.q, ps.dq, ps.i, est.q, est.dq, est.i, u], m.max_state)
 
 
 def derived_signals(m: Model, raw: dict, t):

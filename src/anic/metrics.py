@@ -8,10 +8,17 @@ Windows (documented in docs/metrics.md):
 
 RMS of a vector error is $\\sqrt{\\mathrm{mean}_k \\|e_k\\|^2}$. Samples after a divergence
 are NaN and are left out; a metric whose window is empty is ``None``.
+
+The health rule (:class:`Failure`, :func:`bounded`, :func:`voltage_implausible`, :func:`force_lost`)
+is owned here, once, for the three that judge a run: the loop's divergence (``engine._healthy``),
+:func:`regulation_problems` (``not_regulating``) and :class:`anic.RealtimeController`.
 """
 
 from __future__ import annotations
 
+from enum import IntEnum
+
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -84,6 +91,59 @@ def _mean_abs(x, mask):
     return float(x.mean()) if x.size else None
 
 
+# --------------------------------------------------------------------------- the health rule
+
+
+class Failure(IntEnum):
+    """Why a run or a real-time loop does not regulate, one member per rule, in the order of precedence
+    (the first that applies is reported)."""
+
+    NONE = 0
+    #: a state non-finite, or a physical state, an estimate or u beyond ``simulation.max_state`` (:func:`bounded`)
+    DIVERGED = 1
+    #: without an actuator limit, some |u| beyond ``simulation.voltage_plausible`` after the first
+    #: :data:`OBSERVER_AFTER_S` (:func:`voltage_implausible`)
+    VOLTAGE = 2
+    #: the force error's RMS in contact, from :data:`CONTACT_SETTLE_S` after the entry, beyond the
+    #: desired force's mean magnitude (:func:`force_lost`)
+    FORCE_LOST = 3
+
+
+def bounded(state, values, max_state):
+    """The divergence rule: True while every leaf of ``state`` (a pytree, or the same state packed into
+    one vector) is finite and every entry of ``values`` (a sequence of arrays: the physical states, the
+    estimates, u) is within ±``max_state``; a NaN fails the bound too. JAX arrays in, a JAX bool out."""
+    leaves = jax.tree_util.tree_leaves(state)
+    if len(leaves) == 1:
+        finite = jnp.all(jnp.isfinite(leaves[0]))
+    else:
+        finite = jnp.all(jnp.stack([jnp.all(jnp.isfinite(leaf)) for leaf in leaves]))
+    return jnp.all(jnp.abs(jnp.concatenate(values)) <= max_state) & finite
+
+
+def voltage_implausible(u_abs, voltage_plausible, limited):
+    """The voltage rule: True where a voltage magnitude ``u_abs`` [V] exceeds ``voltage_plausible`` [V]
+    on a drive without a voltage limit (``limited`` False; a limited drive cannot be judged by it, and
+    ``voltage_plausible`` 0 switches the rule off). The caller applies the window (t >=
+    :data:`OBSERVER_AFTER_S`). Element-wise over Python, NumPy or JAX numbers."""
+    return (voltage_plausible > 0) & (not limited) & (u_abs > voltage_plausible)
+
+
+def force_lost(err_rms, F_d_mean):
+    """The force rule: True where the force error's RMS in contact ``err_rms`` [N] exceeds the mean
+    magnitude of the desired force ``F_d_mean`` [N] over the same window (the force is not regulated
+    if its error is larger than the force itself). Python, NumPy or JAX numbers."""
+    return err_rms > F_d_mean
+
+
+def failure(healthy_state, voltage, force):
+    """The :class:`Failure` code (a JAX integer) of one sample from its three verdicts: ``healthy_state``
+    (:func:`bounded`), ``voltage`` (:func:`voltage_implausible`), ``force`` (:func:`force_lost`)."""
+    return jnp.select(
+        [~healthy_state, voltage, force], [int(Failure.DIVERGED), int(Failure.VOLTAGE), int(Failure.FORCE_LOST)], int(Failure.NONE)
+    )
+
+
 def contact_windows(t, contact_x, settle=CONTACT_SETTLE_S):
     """Mask of contact samples at least ``settle`` s after the latest entry, and the entry times."""
     c = contact_x > 0.5
@@ -101,9 +161,10 @@ def position_axes(d: int) -> int:
 
 
 def regulation_problems(m: dict, voltage_plausible: float = 0.0, voltage_limit: float = 0.0) -> list[str]:
-    """Why a run with metrics ``m`` does not regulate (an empty list when it does): it diverged; its
-    force error RMS in contact exceeds the desired force itself (mean |F_d|); or, without an actuator
-    limit (``voltage_limit`` 0), some |u| after 1 s exceeded ``voltage_plausible`` [V] (0: unchecked)."""
+    """Why a run with metrics ``m`` does not regulate (an empty list when it does), by the health rule:
+    it diverged (the loop's :func:`bounded`); its force error RMS in contact exceeds the desired force
+    itself (mean |F_d|; :func:`force_lost`); or, without an actuator limit (``voltage_limit`` 0), some
+    |u| after 1 s exceeded ``voltage_plausible`` [V] (0: unchecked; :func:`voltage_implausible`)."""
 
     def num(k):
         v = m.get(k)
@@ -114,10 +175,10 @@ def regulation_problems(m: dict, voltage_plausible: float = 0.0, voltage_limit: 
         at = num("diverged_at_s")
         out.append("it diverged" + (f" at t = {at:.3f} s" if at is not None else ""))
     f, fd = num("rms_force_err_contact_N"), num("mean_abs_F_d_contact_N")
-    if f is not None and fd is not None and f > fd:
+    if f is not None and fd is not None and force_lost(f, fd):
         out.append(f"its force error RMS in contact, {f:.3g} N, exceeds the desired force, {fd:.3g} N")
     u = num("max_abs_voltage_V")
-    if voltage_plausible > 0 and not voltage_limit > 0 and u is not None and u > voltage_plausible:
+    if u is not None and voltage_implausible(u, voltage_plausible, voltage_limit > 0):
         out.append(f"it commanded {u:.3g} V, beyond simulation.voltage_plausible = {voltage_plausible:g} V")
     return out
 
