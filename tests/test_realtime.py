@@ -86,10 +86,10 @@ def test_divergence_is_latched_and_the_voltage_is_safe():
     ctrl = anic.RealtimeController("case1", {"simulation.duration": DURATION, "simulation.max_state": 5.0})
     q = np.asarray(ctrl.model.q0)
     u = ctrl.step(q, [0.0, 0.0])
-    assert not ctrl.healthy and ctrl.failed_at == 0 and np.all(u == 0.0)
+    assert not ctrl.healthy and ctrl.failed_at == 0 and np.all(u == 0.0) and ctrl.failure == anic.metrics.Failure.DIVERGED
     assert np.all(ctrl.step(q, [0.0, 0.0]) == 0.0) and ctrl.info["healthy"] is False
     ctrl.reset()
-    assert ctrl.healthy and ctrl.failed_at is None
+    assert ctrl.healthy and ctrl.failed_at is None and ctrl.failure == anic.metrics.Failure.NONE
 
 
 def test_voltage_never_exceeds_the_configured_limit():
@@ -126,7 +126,7 @@ def test_the_voltage_rule_is_the_runs_after_the_first_second():
     low = anic.RealtimeController("case1", {"simulation.duration": 1.5, "simulation.voltage_plausible": 1.0})
     us = _drive(low, m, m.n_steps)
     assert not low.healthy and low.failed_at is not None and low.failed_at * m.dt >= 1.0
-    assert "voltage_plausible = 1 V" in low.problem
+    assert "voltage_plausible = 1 V" in low.problem and low.failure == anic.metrics.Failure.VOLTAGE
     assert np.all(us[low.failed_at :] == 0.0)
 
 
@@ -139,10 +139,24 @@ def test_the_force_rule_stops_a_loop_that_does_not_regulate():
     ctrl = anic.RealtimeController(old)
     _drive(ctrl, anic.build(old), 5000)
     assert not ctrl.healthy and ctrl.failed_at * ctrl.dt > 3.0  # after the first contact at ~3.7 s
+    assert ctrl.failure == anic.metrics.Failure.VOLTAGE, ctrl.problem  # the kilovolts trip the voltage rule first
     new = anic.resolve("case1", keys)
     ok = anic.RealtimeController(new)
     _drive(ok, anic.build(new), 5000)
     assert ok.healthy
+
+
+def test_the_force_rule_stops_a_loop_whose_force_error_exceeds_the_force():
+    """The simulation's q and F_e replayed, the force read 5 times too large from 4.2 s on (in contact
+    since ~3.7 s): the force error's running RMS exceeds F_d, and the force rule (not the voltage rule)
+    stops the loop once it has been 1 s in contact."""
+    cfg = anic.resolve("case1", {"simulation.duration": 5.0})
+    sig = jax.tree_util.tree_map(np.asarray, anic.simulate(anic.build(cfg))[0])
+    ctrl = anic.RealtimeController(cfg)
+    for k in range(5000):
+        ctrl.step(sig["q"][k], sig["F_e"][k] * (5.0 if k > 4200 else 1.0))
+    assert not ctrl.healthy and ctrl.failure == anic.metrics.Failure.FORCE_LOST, ctrl.problem
+    assert 4.6 < ctrl.failed_at * ctrl.dt < 4.8 and "force error" in ctrl.problem
 
 
 def test_a_baseline_takes_the_measured_current_and_reproduces_the_simulation():

@@ -17,12 +17,13 @@ t = k dt from :meth:`reset`. ``benchmarks/bench_realtime.py`` measures the laten
 ``step`` (docs/performance.md).
 
 Safety: the returned voltage is always finite and within ``actuator.voltage_limit`` (when one is
-set). The health rule is the run's (:func:`anic.metrics.regulation_problems`): divergence as in the
-simulation loop (a non-finite state or voltage, or an observer state or voltage beyond
+set). The health rule is the run's (:class:`anic.metrics.Failure`, the functions beside it): divergence
+as in the simulation loop (a non-finite state or voltage, or an observer state or voltage beyond
 ``simulation.max_state``), a commanded voltage beyond ``simulation.voltage_plausible`` after the
-first second (as ``max_abs_voltage_V``) when no actuator limit is set, and a force error whose RMS over the latest 0.5 s in contact (after the first
-0.5 s of a contact) exceeds the desired force. From the first such sample on the states are held,
-:attr:`healthy` is False (:attr:`problem` says why) and ``step`` returns 0 V until :meth:`reset`. :attr:`info` holds
+first second (as ``max_abs_voltage_V``) when no actuator limit is set, and a force error whose RMS over
+the latest 0.5 s in contact (after the first 0.5 s of a contact; the running :class:`Monitor`) exceeds
+the desired force. From the first such sample on the states are held, :attr:`healthy` is False
+(:attr:`problem` says why, :attr:`failure` by which rule) and ``step`` returns 0 V until :meth:`reset`. :attr:`info` holds
 what the sample used: the reference X_r [m], Ẋ_r [m/s], F_d [N], the force reference F_ref [N],
 the contact mode per task axis (1 = contact) and the controller networks' outputs.
 """
@@ -30,7 +31,7 @@ the contact mode per task axis (1 = contact) and the controller networks' output
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -41,16 +42,45 @@ from ._setup import configure
 from .control.blocks import CORE_OUTPUTS, ObserverInputs
 from .engine import Model, init_state, update
 from .errors import ArgumentError
-from .metrics import CONTACT_SETTLE_S, OBSERVER_AFTER_S
+from .metrics import CONTACT_SETTLE_S, OBSERVER_AFTER_S, Failure, bounded, failure, force_lost, voltage_implausible
 from .scenario.build import build
 from .scenario.resolve import resolve
 
 #: what :attr:`RealtimeController.problem` says, by the rule that was broken
 _PROBLEMS = {
-    1: "diverged at sample {k}: a state or the voltage left the finite/bounded region",
-    2: "at sample {k} it commanded a voltage beyond simulation.voltage_plausible = {V:g} V (no actuator limit is set)",
-    3: "at sample {k} the force error's RMS over the latest 0.5 s in contact exceeded the desired force",
+    Failure.DIVERGED: "diverged at sample {k}: a state or the voltage left the finite/bounded region",
+    Failure.VOLTAGE: "at sample {k} it commanded a voltage beyond simulation.voltage_plausible = {V:g} V (no actuator limit is set)",
+    Failure.FORCE_LOST: "at sample {k} the force error's RMS over the latest 0.5 s in contact exceeded the desired force",
 }
+
+
+class Monitor(NamedTuple):
+    """The force rule in running form (:func:`anic.metrics.force_lost` over the latest ~0.5 s in
+    contact): along the wall normal, while in contact mode (0 outside it)."""
+
+    t_contact: Any  # [s] the time since the contact's entry
+    err2: Any  # [N²] the running mean of the squared force error (F_d − F_e)², time constant CONTACT_SETTLE_S
+    F_d_abs: Any  # [N] the running mean of |F_d|, the same time constant
+
+    @classmethod
+    def zero(cls) -> Monitor:
+        return cls(np.float64(0.0), np.float64(0.0), np.float64(0.0))
+
+    def update(self, contact, F_d, F_e, dt) -> Monitor:
+        """The monitor after a sample in which the controller's mode along the normal was ``contact``
+        (0/1), the desired force ``F_d`` and the measured force ``F_e`` [N] (normal components)."""
+        a = dt / CONTACT_SETTLE_S
+        c = contact > 0.5
+        e = F_d - F_e
+        return Monitor(
+            jnp.where(c, self.t_contact + dt, 0.0),
+            jnp.where(c, self.err2 + a * (e * e - self.err2), 0.0),
+            jnp.where(c, self.F_d_abs + a * (jnp.abs(F_d) - self.F_d_abs), 0.0),
+        )
+
+    def force_lost(self):
+        """The force rule, judged from 2 CONTACT_SETTLE_S in contact on (the first half settles)."""
+        return (self.t_contact >= 2.0 * CONTACT_SETTLE_S) & force_lost(jnp.sqrt(self.err2), self.F_d_abs)
 
 
 class RealtimeController:
@@ -77,40 +107,29 @@ class RealtimeController:
 
         info_keys = ("X_r", "dX_r", "F_d", *CORE_OUTPUTS, *type(m.controller).SIGNALS)
 
-        a_mon = m.dt / CONTACT_SETTLE_S
-
-        def _step(x, mon, failed, k, q, F_e, current):
+        def _step(x, mon: Monitor, failed, k, q, F_e, current):
             os_, cs = unravel(x)
             cs2, u, out = update(m, k, os_, cs, q, F_e, x3=current if m.measured_current else None)
             os2, _ = m.observer.step(os_, ObserverInputs(q=q, u=u, F_e=F_e, dt=m.dt))
             x2 = ravel_pytree((os2, cs2))[0]
             est = m.observer.estimate(os2)
-            small = jnp.concatenate([est.q, est.dq, est.i, u])
-            # as the loop's engine._healthy: every state finite, observer states and u within the bound
-            # (a NaN or infinite u fails the bound too)
-            bounded = jnp.all(jnp.isfinite(x2)) & jnp.all(jnp.abs(small) <= m.max_state)
-            # the run's regulation rule, in running form: the time in contact, running means over ~0.5 s of
-            # the squared force error and of |F_d| (metrics.regulation_problems)
-            c = out["contact"][0] > 0.5
-            t_in, e2, fd = mon[0], mon[1], mon[2]
-            e = out["F_d"][0] - F_e[0]
-            t_in = jnp.where(c, t_in + m.dt, 0.0)
-            e2 = jnp.where(c, e2 + a_mon * (e * e - e2), 0.0)
-            fd = jnp.where(c, fd + a_mon * (jnp.abs(out["F_d"][0]) - fd), 0.0)
-            force_bad = (t_in >= 2.0 * CONTACT_SETTLE_S) & (e2 > fd * fd)
+            # the loop's divergence rule (engine._healthy) on what a real arm has: the observer's and the
+            # controller's states finite, the estimate and u within the bound (a NaN or infinite u fails it)
+            healthy = bounded(x2, [est.q, est.dq, est.i, u], m.max_state)
+            mon = mon.update(out["contact"][0], out["F_d"][0], F_e[0], m.dt)
             # as max_abs_voltage_V: from t = OBSERVER_AFTER_S on (the start transient of the observer is not judged)
             late = k * m.dt >= OBSERVER_AFTER_S
-            volt_bad = late & (m.voltage_plausible > 0) & (not m.actuator.limit_voltage) & jnp.any(jnp.abs(u) > m.voltage_plausible)
-            why = jnp.where(~bounded, 1, jnp.where(volt_bad, 2, jnp.where(force_bad, 3, 0)))
+            volt_bad = late & jnp.any(voltage_implausible(jnp.abs(u), m.voltage_plausible, m.actuator.limit_voltage))
+            why = failure(healthy, volt_bad, mon.force_lost())
             bad = failed | (why > 0)
             info = {k_: out[k_] for k_ in info_keys}
-            return jnp.where(bad, x, x2), jnp.stack([t_in, e2, fd]), jnp.where(bad, 0.0, u), bad, why, info
+            return jnp.where(bad, x, x2), mon, jnp.where(bad, 0.0, u), bad, why, info
 
         # the model is a constant of the compiled function: a call passes 4 small arrays; the jitted
         # function (not its ``Compiled`` object) takes JAX's C++ dispatch path
         self._step = jax.jit(_step)
         z, zd = np.zeros(self.n), np.zeros(self.d)
-        jax.block_until_ready(self._step(x0, np.zeros(3), np.bool_(False), np.int64(0), z, zd, z))  # compile now
+        jax.block_until_ready(self._step(x0, Monitor.zero(), np.bool_(False), np.int64(0), z, zd, z))  # compile now
         self._unravel = unravel
         self._init = jax.jit(lambda q0: ravel_pytree(init_state(m.replace(q0=q0))[1:3])[0])
         self.reset()
@@ -120,9 +139,10 @@ class RealtimeController:
         weights 0, controller in free-space mode."""
         q0 = self.model.q0 if q0 is None else self._vector("q0", q0)
         self._x = self._init(jnp.asarray(q0, jnp.float64))
-        self._mon = np.zeros(3)
+        self._mon = Monitor.zero()
         self._failed = np.bool_(False)
         self.problem: str | None = None  # why it is not healthy (None while it is)
+        self.failure = Failure.NONE  # by which rule it is not healthy
         self._info = None
         self.k = 0
         self.failed_at: int | None = None  # sample index of the divergence, if any
@@ -162,7 +182,8 @@ class RealtimeController:
         self._x, self._mon, self._info = x, mon, info
         if bad and not self._failed:
             self.failed_at = self.k
-            self.problem = _PROBLEMS[int(why)].format(dt=self.dt, k=self.k, V=float(self.model.voltage_plausible))
+            self.failure = Failure(int(why))
+            self.problem = _PROBLEMS[self.failure].format(dt=self.dt, k=self.k, V=float(self.model.voltage_plausible))
         self._failed = bad
         self.k += 1
         return np.asarray(u)
