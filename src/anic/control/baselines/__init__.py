@@ -64,7 +64,7 @@ at −40 rad/s (g1 = 120 1/s) and a smaller second one (3600 against 4800 1/s²)
 more noise-sensitive than the NAO; the comparison of observers is fair at dt = 1 ms.
 """
 
-from .common import CURRENT_BANDWIDTH, computed_torque, current_gains, current_loop
+from .common import CURRENT_BANDWIDTH, BaselineState, computed_torque, current_gains, current_loop
 from .force_pi import FORCE_PI_KPF, FORCE_PI_ZETA, ForcePI, ForcePIState
 from .hgo import HGO_A1, HGO_A2, HGO_EPS, HGOState, HighGainObserver
 from .hybrid_pi import HYBRID_FORCE_POLE, HYBRID_LAMBDA_REF, HybridPI, HybridState
@@ -80,6 +80,7 @@ __all__ = [
     "HYBRID_FORCE_POLE",
     "HYBRID_LAMBDA_REF",
     "IMPEDANCE_FORCE_POLE",
+    "BaselineState",
     "ForcePI",
     "ForcePIState",
     "HGOState",

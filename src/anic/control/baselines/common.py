@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 
+from ..._pytree import Pytree, pytree
+from ..._types import Scalar, TaskVec, Vec
 from ...world.motor import MotorParams
 from ...world.robots.base import inv
 from ..contact_mode import WallModel, update_mode
@@ -12,6 +14,27 @@ from ..redundancy import Posture, osc_inverse
 
 #: Inner current-loop bandwidth ω_I [rad/s] (critically damped pair; K_pI = 2 ω_I L0 − R0, K_iI = ω_I² L0).
 CURRENT_BANDWIDTH = 300.0
+
+
+@pytree
+class BaselineState(Pytree):
+    """The state hybrid_pi and force_pi share: the mode and the force reference's offset, the position
+    and force integrals, the current loop's integral and what the reference acceleration needs."""
+
+    contact: TaskVec  # 0/1 per task axis
+    f_offset: TaskVec  # F_ref − F_d [N]
+    i_pos: TaskVec  # position integral term [m/s²]
+    i_force: TaskVec  # force integral term [N]
+    i_cur: Vec  # current-loop integral [V]
+    dX_prev: TaskVec  # Ẋ_r at the previous sample [m/s]
+    started: Scalar  # 0 before the first sample, then 1
+
+    @classmethod
+    def zeros(cls, d: int, n: int, **extra):
+        """The state before the first sample, for ``d`` task coordinates and ``n`` joints (``extra``: a
+        subclass's own fields)."""
+        z, zn = jnp.zeros(d), jnp.zeros(n)
+        return cls(contact=z, f_offset=z, i_pos=z, i_force=z, i_cur=zn, dX_prev=z, started=jnp.zeros(()), **extra)
 
 
 def current_gains(motor: MotorParams, bandwidth: float = CURRENT_BANDWIDTH):

@@ -7,14 +7,14 @@ from typing import ClassVar
 
 import jax.numpy as jnp
 
-from ..._pytree import Pytree, pytree
+from ..._pytree import pytree
 from ..._types import Scalar, TaskVec, Vec
 from ...world.motor import MotorParams
 from ...world.robots.base import RobotModel, task_error
 from ..blocks import ControlInputs, Controller
 from ..contact_mode import update_mode_measured
 from ..redundancy import Posture
-from .common import computed_torque, current_gains, current_loop, reference_accel
+from .common import BaselineState, computed_torque, current_gains, current_loop, reference_accel
 
 #: ForcePI: damping ratio of the arm-on-wall mode on the nominal wall, which sets D_n = 2 ζ sqrt(K_e,nom Λ_ref).
 FORCE_PI_ZETA = 1.0
@@ -25,14 +25,7 @@ FORCE_PI_KPF = -0.5
 
 
 @pytree
-class ForcePIState(Pytree):
-    contact: TaskVec  # 0/1 per task axis
-    f_offset: TaskVec  # F_ref − F_d [N]
-    i_pos: TaskVec  # position integral term [m/s²]
-    i_force: TaskVec  # force integral term [N]
-    i_cur: Vec  # current-loop integral [V]
-    dX_prev: TaskVec  # Ẋ_r at the previous sample [m/s]
-    started: Scalar
+class ForcePIState(BaselineState):
     low_time: Scalar  # how long the normal force has been below F_off [s]
 
 
@@ -128,8 +121,7 @@ class ForcePI(Controller):
         )
 
     def init(self, n: int) -> ForcePIState:
-        z, zn = jnp.zeros(self.k_p.shape[0]), jnp.zeros(n)  # task coordinates d, joints n
-        return ForcePIState(z, z, z, z, zn, z, jnp.zeros(()), jnp.zeros(()))
+        return ForcePIState.zeros(self.k_p.shape[0], n, low_time=jnp.zeros(()))  # task coordinates d, joints n
 
     def step(self, state: ForcePIState, inputs: ControlInputs):
         s, i = state, inputs
@@ -154,13 +146,13 @@ class ForcePI(Controller):
         I_ref = tau / self.motor.K_T
         u, i_cur = current_loop(self.motor, self.K_pI, self.K_iI, s.i_cur, I_ref, i.i_hat, i.dq_hat, i.dt)
         new = ForcePIState(
-            c,
-            offset * jnp.exp(-i.dt / self.tau_force),
-            s.i_pos + i.dt * S * self.k_i * e,
-            i_force + i.dt * c * self.K_if * e_f,
-            i_cur,
-            i.dX_r,
-            jnp.ones(()),
-            low_time,
+            contact=c,
+            f_offset=offset * jnp.exp(-i.dt / self.tau_force),
+            i_pos=s.i_pos + i.dt * S * self.k_i * e,
+            i_force=i_force + i.dt * c * self.K_if * e_f,
+            i_cur=i_cur,
+            dX_prev=i.dX_r,
+            started=jnp.ones(()),
+            low_time=low_time,
         )
         return new, u, {"contact": c, "F_ref": F_ref, "I_ref": I_ref}

@@ -57,16 +57,16 @@ class HighGainObserver(Observer):
     def init(self, q0: Vec) -> HGOState:
         """x̂1(0) = q(0) (measured), x̂2(0) = 0 rad/s, x̂3(0) = 0 A, as the NAO (D11)."""
         z = jnp.zeros(q0.shape[0])
-        return HGOState(q0, z, z)
+        return HGOState(x1=q0, x2=z, x3=z)
 
     def step(self, state: HGOState, inputs: ObserverInputs) -> tuple[HGOState, dict]:
-        s, q, u, dt = state, inputs.q, inputs.u, inputs.dt
+        s, i = state, inputs
         m = self.motor
-        y = q - s.x1
+        y = i.q - s.x1
         d1 = s.x2 + (self.a1 / self.eps) * y
         d2 = (self.a2 / self.eps**2) * y
-        d3 = (u - m.R * s.x3 - m.K_B * s.x2) / m.L
-        return HGOState(s.x1 + dt * d1, s.x2 + dt * d2, s.x3 + dt * d3), {}
+        d3 = (i.u - m.R * s.x3 - m.K_B * s.x2) / m.L
+        return HGOState(x1=s.x1 + i.dt * d1, x2=s.x2 + i.dt * d2, x3=s.x3 + i.dt * d3), {}
 
     def estimate(self, state: HGOState) -> Estimate:
         return Estimate(state.x1, state.x2, state.x3)

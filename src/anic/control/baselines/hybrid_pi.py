@@ -6,14 +6,14 @@ from typing import ClassVar
 
 import jax.numpy as jnp
 
-from ..._pytree import Pytree, pytree
+from ..._pytree import pytree
 from ..._types import Scalar, TaskVec, Vec
 from ...world.motor import MotorParams
 from ...world.robots.base import RobotModel, inv, task_error
 from ..blocks import ControlInputs, Controller
 from ..contact_mode import WallModel
 from ..redundancy import Posture
-from .common import computed_torque, current_gains, current_loop, force_reference, reference_accel
+from .common import BaselineState, computed_torque, current_gains, current_loop, force_reference, reference_accel
 
 #: HybridPI: triple pole p_f [rad/s] of the force loop at the apparent mass HYBRID_LAMBDA_REF; sets K_pf, K_vf, K_if.
 HYBRID_FORCE_POLE = 15.0
@@ -22,14 +22,8 @@ HYBRID_LAMBDA_REF = 1.6
 
 
 @pytree
-class HybridState(Pytree):
-    contact: TaskVec  # 0/1 per task axis
-    f_offset: TaskVec  # F_ref − F_d [N]
-    i_pos: TaskVec  # position integral term [m/s²]
-    i_force: TaskVec  # force integral term [N]
-    i_cur: Vec  # current-loop integral [V]
-    dX_prev: TaskVec  # Ẋ_r at the previous sample [m/s]
-    started: Scalar
+class HybridState(BaselineState):
+    """HybridPI's state: the shared fields of :class:`~anic.control.baselines.common.BaselineState` only."""
 
 
 @pytree
@@ -109,44 +103,41 @@ class HybridPI(Controller):
         )
 
     def init(self, n: int) -> HybridState:
-        z, zn = jnp.zeros(self.k_p.shape[0]), jnp.zeros(n)  # task coordinates d, joints n
-        return HybridState(z, z, z, z, zn, z, jnp.zeros(()))
+        return HybridState.zeros(self.k_p.shape[0], n)  # task coordinates d, joints n
 
     def step(self, state: HybridState, inputs: ControlInputs):
-        s, X_r, dX_r, F_d, q, x2h, x3h, F_e, dt = (
-            state,
-            inputs.X_r,
-            inputs.dX_r,
-            inputs.F_d,
-            inputs.q,
-            inputs.dq_hat,
-            inputs.i_hat,
-            inputs.F_e,
-            inputs.dt,
-        )
+        s, i = state, inputs
         r = self.robot
-        c, entered, F_ref, offset_next = force_reference(s.contact, s.f_offset, F_e, F_d, X_r, self.wall, self.tau_force, dt)
+        c, entered, F_ref, offset_next = force_reference(s.contact, s.f_offset, i.F_e, i.F_d, i.X_r, self.wall, self.tau_force, i.dt)
         left = s.contact * (1.0 - c)
         S = 1.0 - c
-        J = r.jacobian(q)
+        J = r.jacobian(i.q)
         if self.posture is None:
             Jinv = inv(J)
-            Lam = jnp.diag(Jinv.T @ r.mass(q) @ Jinv)
+            Lam = jnp.diag(Jinv.T @ r.mass(i.q) @ Jinv)
         else:  # a redundant arm: the task-space inertia (J M0⁻¹ Jᵀ)⁻¹ (D30)
-            Lam = jnp.diag(inv(J @ inv(r.mass(q)) @ J.T))
+            Lam = jnp.diag(inv(J @ inv(r.mass(i.q)) @ J.T))
         i_force = jnp.where(entered > 0.5, Lam * s.i_pos, s.i_force)
         i_pos = jnp.where(left > 0.5, s.i_force / Lam, s.i_pos)
-        ddX_r = reference_accel(dX_r, s.dX_prev, s.started, dt)
-        X = r.fk(q)
-        dXh = J @ x2h
-        e = task_error(self.robot, X_r, X)
-        de = dX_r - dXh
-        e_f = F_ref - F_e
+        ddX_r = reference_accel(i.dX_r, s.dX_prev, s.started, i.dt)
+        X = r.fk(i.q)
+        dXh = J @ i.dq_hat
+        e = task_error(r, i.X_r, X)
+        de = i.dX_r - dXh
+        e_f = F_ref - i.F_e
         a_p = ddX_r + self.k_v * de + self.k_p * e + i_pos
         F_cmd = F_ref + self.K_pf * e_f + i_force
         a = S * a_p - c * self.K_vf * dXh
-        tau = computed_torque(r, q, x2h, a, S * F_e + c * F_cmd, self.posture)
+        tau = computed_torque(r, i.q, i.dq_hat, a, S * i.F_e + c * F_cmd, self.posture)
         I_ref = tau / self.motor.K_T
-        u, i_cur = current_loop(self.motor, self.K_pI, self.K_iI, s.i_cur, I_ref, x3h, x2h, dt)
-        new = HybridState(c, offset_next, i_pos + dt * S * self.k_i * e, i_force + dt * c * self.K_if * e_f, i_cur, dX_r, jnp.ones(()))
+        u, i_cur = current_loop(self.motor, self.K_pI, self.K_iI, s.i_cur, I_ref, i.i_hat, i.dq_hat, i.dt)
+        new = HybridState(
+            contact=c,
+            f_offset=offset_next,
+            i_pos=i_pos + i.dt * S * self.k_i * e,
+            i_force=i_force + i.dt * c * self.K_if * e_f,
+            i_cur=i_cur,
+            dX_prev=i.dX_r,
+            started=jnp.ones(()),
+        )
         return new, u, {"contact": c, "F_ref": F_ref, "I_ref": I_ref}

@@ -109,35 +109,25 @@ class ImpedanceCT(Controller):
         )
 
     def init(self, n: int) -> ImpedanceState:
-        z, zn = jnp.zeros(self.M_d.shape[0]), jnp.zeros(n)  # task coordinates d, joints n
-        return ImpedanceState(z, z, z, zn, z, jnp.zeros(()))
+        z = jnp.zeros(self.M_d.shape[0])  # task coordinates d
+        return ImpedanceState(contact=z, f_offset=z, i_task=z, i_cur=jnp.zeros(n), dX_prev=z, started=jnp.zeros(()))
 
     def step(self, state: ImpedanceState, inputs: ControlInputs):
-        s, X_r, dX_r, F_d, q, x2h, x3h, F_e, dt = (
-            state,
-            inputs.X_r,
-            inputs.dX_r,
-            inputs.F_d,
-            inputs.q,
-            inputs.dq_hat,
-            inputs.i_hat,
-            inputs.F_e,
-            inputs.dt,
-        )
+        s, i = state, inputs
         r = self.robot
-        c, _, F_ref, offset_next = force_reference(s.contact, s.f_offset, F_e, F_d, X_r, self.wall, self.tau_force, dt)
+        c, _, F_ref, offset_next = force_reference(s.contact, s.f_offset, i.F_e, i.F_d, i.X_r, self.wall, self.tau_force, i.dt)
         free = 1.0 - c
-        ddX_r = reference_accel(dX_r, s.dX_prev, s.started, dt)
-        X = r.fk(q)
-        dXh = r.jacobian(q) @ x2h
-        e = task_error(self.robot, X_r, X)
-        de = free * dX_r - dXh
-        e_f = F_ref - F_e
+        ddX_r = reference_accel(i.dX_r, s.dX_prev, s.started, i.dt)
+        X = r.fk(i.q)
+        dXh = r.jacobian(i.q) @ i.dq_hat
+        e = task_error(r, i.X_r, X)
+        de = free * i.dX_r - dXh
+        e_f = F_ref - i.F_e
         D = free * self.D_d + c * self.D_c
-        a = free * ddX_r + (D * de + free * self.K_d * e + s.i_task + c * e_f - free * F_e) / self.M_d
-        tau = computed_torque(r, q, x2h, a, F_e, self.posture)
+        a = free * ddX_r + (D * de + free * self.K_d * e + s.i_task + c * e_f - free * i.F_e) / self.M_d
+        tau = computed_torque(r, i.q, i.dq_hat, a, i.F_e, self.posture)
         I_ref = tau / self.motor.K_T
-        u, i_cur = current_loop(self.motor, self.K_pI, self.K_iI, s.i_cur, I_ref, x3h, x2h, dt)
-        i_task = s.i_task + dt * (free * self.K_I * e + c * self.K_fi * e_f)
-        new = ImpedanceState(c, offset_next, i_task, i_cur, dX_r, jnp.ones(()))
+        u, i_cur = current_loop(self.motor, self.K_pI, self.K_iI, s.i_cur, I_ref, i.i_hat, i.dq_hat, i.dt)
+        i_task = s.i_task + i.dt * (free * self.K_I * e + c * self.K_fi * e_f)
+        new = ImpedanceState(contact=c, f_offset=offset_next, i_task=i_task, i_cur=i_cur, dX_prev=i.dX_r, started=jnp.ones(()))
         return new, u, {"contact": c, "F_ref": F_ref, "I_ref": I_ref}
