@@ -17,7 +17,7 @@ from ..errors import ConfigError
 from ..world.robots.chain import Chain, load_robot
 from ..world.robots.pose import POSE_AXES, PoseTask
 
-__all__ = ["TWO_LINK", "is_pose", "joint_count", "robot_chain", "task_dim", "task_model"]
+__all__ = ["TWO_LINK", "chain_task_dim", "is_pose", "joint_count", "reference_orientation", "robot_chain", "task_dim", "task_model"]
 
 #: what an arm of the paper's kind is called in messages
 TWO_LINK = "the paper's two-link arm"
@@ -63,8 +63,12 @@ def task_model(cfg: Mapping[str, Any]) -> Chain | PoseTask | None:
     chain = robot_chain(cfg)
     if chain is None or not is_pose(cfg):
         return chain
-    R0 = np.asarray(PoseTask(chain, np.eye(3)).rotation(np.asarray(cfg["initial.q"], float)))
-    return PoseTask(chain, R0)
+    return PoseTask(chain, reference_orientation(chain, cfg["initial.q"]))
+
+
+def reference_orientation(chain: Chain, q0) -> np.ndarray:
+    """A pose task's reference orientation: the end effector's rotation at the initial pose ``q0``."""
+    return np.asarray(PoseTask(chain, np.eye(3)).rotation(np.asarray(q0, float)))
 
 
 def joint_count(cfg: Mapping[str, Any]) -> int:
@@ -75,8 +79,12 @@ def joint_count(cfg: Mapping[str, Any]) -> int:
 
 def task_dim(cfg: Mapping[str, Any]) -> int:
     """d, the number of task coordinates (= n for the square Jacobian of Sec. 2.2)."""
-    chain = robot_chain(cfg)
-    return 2 if chain is None else 6 if is_pose(cfg) else len(chain.task_axes)
+    return chain_task_dim(robot_chain(cfg), is_pose(cfg))
+
+
+def chain_task_dim(chain: Chain | None, pose: bool) -> int:
+    """:func:`task_dim` of an arm already loaded (``chain``, None for the paper's arm; ``pose``: a pose task)."""
+    return 2 if chain is None else 6 if pose else len(chain.task_axes)
 
 
 @functools.lru_cache(maxsize=32)

@@ -17,7 +17,7 @@ from ..errors import ArgumentError, ConfigError
 from ..world import plant as plant_mod
 from ..world.robots.base import Framed, check_robot
 from .blocks import controller, environment
-from .parts import actuator, arm, arr, disturbance, frame, motor, nominal, reference, robot, sensors
+from .parts import actuator, arm, arr, disturbance, framed, motor, nominal, reference, scene, sensors, tilted
 
 __all__ = ["build", "with_robot"]
 
@@ -38,25 +38,27 @@ def build(
     ablated = not all(flags.values()) or true_states
     if ablated and cfg["controller.kind"] != "anic":
         raise ConfigError("controller.kind", f"the ablation flags of build() apply to the ANIC, not to {cfg['controller.kind']!r}")
+    sc = scene(cfg)  # the arm's chain, n, d and the walls' frames, once for every piece below
     act = actuator(cfg)
+    actual = arm(cfg, "plant.actual", sc)
     plant = plant_mod.PlantParams(
-        robot=robot(cfg, "plant.actual"),
+        robot=framed(actual, sc),
         motor=motor(cfg, "plant.actual"),
         viscous=arr(cfg["plant.friction.viscous"]),
         coulomb=arr(cfg["plant.friction.coulomb"]),
         v_smooth=arr(cfg["plant.friction.v_smooth"]),
         disturbance=disturbance(cfg),
-        environment=environment(cfg),
+        environment=tilted(environment(cfg, turned=False), sc),
         actuator=act if act.limit_current else None,
     )
-    ctrl, obs, entry = controller(cfg, nominal(cfg), **(flags if cfg["controller.kind"] == "anic" else {}))
+    ctrl, obs, entry = controller(cfg, nominal(cfg, sc), **(flags if cfg["controller.kind"] == "anic" else {}))
     q0 = arr(cfg["initial.q"])
     dt = cfg["simulation.dt"]
     m = Model(
         plant=plant,
         observer=obs,
         controller=ctrl,
-        reference=reference(cfg, arm(cfg, "plant.actual").fk(q0), frame(cfg)),
+        reference=reference(cfg, actual.fk(q0), sc.told),
         sensors=sensors(cfg),
         actuator=act,
         q0=q0,

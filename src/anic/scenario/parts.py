@@ -1,6 +1,10 @@
 """The pieces of a model read from a resolved scenario: the arms, the motors, the wall's frame, the
 reference, the sensors and the drive, and :class:`Nominal`, what every controller and observer is told.
 
+:class:`Scene` is the scenario's geometry resolved once (the arm's chain, n, d, the told and the actual
+wall's frames); the builder makes it first and hands it to every piece (each piece makes its own from
+``cfg`` when called alone).
+
 Leaves are host (NumPy float64) arrays: building a model is Python work (~1 ms, not ~4 ms with a
 device array per leaf, which a Monte Carlo study pays per run); jit moves them at the call.
 Together with :mod:`anic.scenario.blocks` and :mod:`anic.scenario.build` this is the only code that
@@ -21,17 +25,20 @@ from ..control.rbf import RBF, diagonal_centers
 from ..control.redundancy import Posture, posture
 from ..control.reference import Reference, natural_spline, plane_basis
 from ..errors import ConfigError
+from ..world.contact import Tilted
 from ..world.drive import ActuatorParams
 from ..world.motor import MotorParams
 from ..world.plant import Disturbance
 from ..world.robots.base import Armature, Framed, wall_frame
+from ..world.robots.chain import Chain
 from ..world.robots.planar2 import Planar2
 from ..world.robots.pose import PoseTask
 from ..world.sensors import SensorParams
-from .arm import is_pose, robot_chain, task_dim, task_model
+from .arm import chain_task_dim, is_pose, reference_orientation, robot_chain, task_dim
 
 __all__ = [
     "Nominal",
+    "Scene",
     "actuator",
     "arm",
     "arr",
@@ -45,7 +52,9 @@ __all__ = [
     "read_csv",
     "reference",
     "robot",
+    "scene",
     "sensors",
+    "tilted",
 ]
 
 Cfg = Mapping[str, Any]
@@ -59,13 +68,17 @@ def arr(x: Any) -> np.ndarray:
 def frame(cfg: Cfg, key: str = "controller.normal_nominal") -> np.ndarray | None:
     """The frame the loop works in: the told wall's (``controller.normal_nominal`` as its first row), or None
     for the first task axis. ``key="environment.normal"``: the actual wall's frame."""
-    normal = cfg[key]
+    return _frame(cfg[key], is_pose(cfg))
+
+
+def _frame(normal, pose: bool) -> np.ndarray | None:
+    """:func:`frame` of the wall normal ``normal`` (``pose``: a pose task's 6 coordinates)."""
     if not normal:
         return None
     R = wall_frame(normal)
     if np.array_equal(R, np.eye(R.shape[0])):
         return None
-    if is_pose(cfg):  # position and rotation vector turn alike
+    if pose:  # position and rotation vector turn alike
         return np.block([[R, np.zeros((3, 3))], [np.zeros((3, 3)), R]])
     return R
 
@@ -73,19 +86,60 @@ def frame(cfg: Cfg, key: str = "controller.normal_nominal") -> np.ndarray | None
 def wall_rotation(cfg: Cfg) -> np.ndarray | None:
     """R = R_wall R_toldᵀ: the actual wall's frame seen from the loop's (:func:`frame`), or None when the
     actual wall is the told one (:class:`anic.world.contact.Tilted`)."""
-    told, wall = frame(cfg), frame(cfg, "environment.normal")
+    return _rotation(frame(cfg), frame(cfg, "environment.normal"), task_dim(cfg))
+
+
+def _rotation(told: np.ndarray | None, wall: np.ndarray | None, d: int) -> np.ndarray | None:
+    """:func:`wall_rotation` from the two frames and the number of task coordinates ``d``."""
     if told is None and wall is None:
         return None
-    d = task_dim(cfg)
     R = (np.eye(d) if wall is None else wall) @ (np.eye(d) if told is None else told).T
     return None if np.allclose(R, np.eye(d), rtol=0.0, atol=1e-15) else R
 
 
-def arm(cfg: Cfg, prefix: str = "plant.nominal"):
+@dataclass(frozen=True)
+class Scene:
+    """The scenario's geometry, resolved once per build and handed to every piece."""
+
+    chain: Chain | None  # the nominal URDF chain (:func:`anic.scenario.arm.robot_chain`), None for the paper's arm
+    pose: bool  # a pose task (d = 6: position and rotation vector)
+    n: int  # joints (``initial.q``)
+    d: int  # task coordinates
+    R_ref: np.ndarray | None  # a pose task's reference orientation (the initial pose's), else None
+    told: np.ndarray | None  # the loop's frame, the told wall's (:func:`frame`); None: the task axes
+    actual: np.ndarray | None  # the actual wall's frame (``environment.normal``); None: the task axes
+    wall_rotation: np.ndarray | None  # the actual wall seen from the loop's frame (:func:`wall_rotation`)
+
+
+def scene(cfg: Cfg) -> Scene:
+    """The :class:`Scene` of a resolved scenario (the URDF, if any, is loaded here, once)."""
+    chain, pose = robot_chain(cfg), is_pose(cfg)
+    d = chain_task_dim(chain, pose)
+    told, actual = _frame(cfg["controller.normal_nominal"], pose), _frame(cfg["environment.normal"], pose)
+    return Scene(
+        chain=chain,
+        pose=pose,
+        n=len(cfg["initial.q"]),
+        d=d,
+        R_ref=reference_orientation(chain, cfg["initial.q"]) if chain is not None and pose else None,
+        told=told,
+        actual=actual,
+        wall_rotation=_rotation(told, actual, d),
+    )
+
+
+def tilted(env, sc: Scene):
+    """The environment block ``env`` turned against the loop's frame when the actual wall is not the told
+    one (:class:`~anic.world.contact.Tilted`), else ``env``."""
+    return env if sc.wall_rotation is None else Tilted(env, arr(sc.wall_rotation))
+
+
+def arm(cfg: Cfg, prefix: str = "plant.nominal", sc: Scene | None = None):
     """The rigid arm of ``prefix`` (plant.nominal or plant.actual) in the scenario's task coordinates:
     the paper's two-link arm, or the URDF chain (the actual one with ``mass_scale`` and ``payload``),
-    with the motors' reflected rotor inertia N² J_m on M's diagonal."""
-    chain = robot_chain(cfg)
+    with the motors' reflected rotor inertia N² J_m on M's diagonal (``sc``: the scene, if made)."""
+    sc = scene(cfg) if sc is None else sc
+    chain = sc.chain
     armature = np.asarray(cfg[f"{prefix}.gear"]) ** 2 * np.asarray(cfg[f"{prefix}.rotor_inertia"])
     if chain is None:
         r = Planar2(**{k: arr(cfg[f"{prefix}.{k}"]) for k in ("m1", "m2", "l1", "l2", "g")})
@@ -96,17 +150,21 @@ def arm(cfg: Cfg, prefix: str = "plant.nominal"):
         if cfg["plant.actual.payload"]:
             chain = chain.with_payload(cfg["plant.actual.payload"])
     chain = jax.tree_util.tree_map(arr, chain.with_armature(armature))
-    if is_pose(cfg):
-        model = task_model(cfg)
-        assert isinstance(model, PoseTask)
-        return PoseTask(chain, arr(model.R_ref))
+    if sc.pose:
+        assert sc.R_ref is not None
+        return PoseTask(chain, arr(sc.R_ref))
     return chain
 
 
-def robot(cfg: Cfg, prefix: str = "plant.nominal"):
+def robot(cfg: Cfg, prefix: str = "plant.nominal", sc: Scene | None = None):
     """The arm of ``prefix`` as the loop sees it: task coordinates in the wall's frame (:func:`frame`)."""
-    r, R = arm(cfg, prefix), frame(cfg)
-    return r if R is None else Framed(r, arr(R))
+    sc = scene(cfg) if sc is None else sc
+    return framed(arm(cfg, prefix, sc), sc)
+
+
+def framed(r, sc: Scene):
+    """The arm ``r`` (task coordinates) in the loop's frame, the told wall's (:class:`Scene`'s ``told``)."""
+    return r if sc.told is None else Framed(r, arr(sc.told))
 
 
 def motor(cfg: Cfg, prefix: str = "plant.nominal") -> MotorParams:
@@ -253,17 +311,16 @@ class Nominal:
     posture: Posture | None = None  # a redundant arm's null-space posture and J⁺ damping (D30); None for a square arm
 
 
-def nominal(cfg: Cfg) -> Nominal:
+def nominal(cfg: Cfg, sc: Scene | None = None) -> Nominal:
     """The :class:`Nominal` view of a resolved scenario (``plant.nominal.*``, the wall as told:
-    ``controller.x_e_nominal``, ``controller.K_e_nominal``)."""
-    arm = robot(cfg, "plant.nominal")
+    ``controller.x_e_nominal``, ``controller.K_e_nominal``; ``sc``: the scene, if made)."""
+    sc = scene(cfg) if sc is None else sc
+    arm = robot(cfg, "plant.nominal", sc)
     return Nominal(
         robot=arm,
         motor=motor(cfg, "plant.nominal"),
         wall=WallModel(arr(cfg["controller.x_e_nominal"]), arr(cfg["controller.K_e_nominal"])),
-        n=len(cfg["initial.q"]),
+        n=sc.n,
         dt=float(cfg["simulation.dt"]),
-        posture=posture(arm, cfg["initial.q"], cfg["controller.q_rest"], cfg["controller.K_null"])
-        if task_dim(cfg) < len(cfg["initial.q"])
-        else None,
+        posture=posture(arm, cfg["initial.q"], cfg["controller.q_rest"], cfg["controller.K_null"]) if sc.d < sc.n else None,
     )
