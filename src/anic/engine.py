@@ -32,7 +32,7 @@ inside the loop, so that its memory is O(batch) (docs/performance.md).
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -45,6 +45,7 @@ from ._setup import configure, on_release
 from ._types import Scalar, Vec
 from .control import reference as ref_mod
 from .control.blocks import CORE_OUTPUTS, ControlInputs, Controller, Observer, ObserverInputs
+from .world import drive
 from .world import plant as plant_mod
 from .world import sensors as sens
 
@@ -61,7 +62,7 @@ class Model(Pytree):
     controller: Controller  # a controller block (anic.control.blocks.Controller): the ANIC or a baseline
     reference: ref_mod.Reference
     sensors: sens.SensorParams
-    actuator: sens.ActuatorParams
+    actuator: drive.ActuatorParams
     q0: Vec  # [rad]
     dq0: Vec  # [rad/s]
     i0: Vec  # [A]
@@ -135,16 +136,45 @@ def signal_table(m: Model) -> dict[str, tuple[str, str]]:
     return table
 
 
-def init_state(m: Model):
+class State(NamedTuple):
+    """The states of a run (a pytree; it unpacks as ``ps, os_, cs, aux``)."""
+
+    plant: plant_mod.PlantState
+    observer: Any  # the observer block's state
+    controller: Any  # the controller block's state
+    aux: dict  # F_filt: the force filter's output [N]; u_queue: the drive's queue of delayed voltages [V]
+
+
+class LoopCarry(NamedTuple):
+    """What the time loop carries from sample to sample."""
+
+    k: Any  # the sample index (int64)
+    state: Any  # the run's :class:`State`, or (:func:`_run`) the same packed into one vector
+    diverged: Any  # bool: a sample has broken the divergence rule (the states are held since)
+    t_div: Any  # [s] the time of that sample (NaN until then)
+
+
+class Run(NamedTuple):
+    """What :func:`simulate` returns (it unpacks as ``signals, weights, diverged, diverged_at_s, final``)."""
+
+    signals: dict  # name -> (n_steps, ...) array (:func:`signal_table`)
+    weights: dict  # the blocks' network weights every ``weights_every`` samples, and their times "t" [s]
+    diverged: Any  # bool
+    diverged_at_s: Any  # [s], NaN if it did not diverge
+    final: dict  # the final plant, observer and controller states
+
+
+def init_state(m: Model) -> State:
     """Initial (plant, observer, controller, auxiliary) states of a run.
 
     The auxiliary state holds the force-filter output and the queue of delayed voltages."""
     n = m.q0.shape[0]
-    ps = plant_mod.PlantState(m.q0, m.dq0, m.i0)
-    os_ = m.observer.init(m.q0)
-    cs = m.controller.init(n)
-    aux = dict(F_filt=jnp.zeros(n), u_queue=jnp.zeros((m.actuator.delay_samples, n)))
-    return ps, os_, cs, aux
+    return State(
+        plant=plant_mod.PlantState(m.q0, m.dq0, m.i0),
+        observer=m.observer.init(m.q0),
+        controller=m.controller.init(n),
+        aux=dict(F_filt=jnp.zeros(n), u_queue=jnp.zeros((m.actuator.delay_samples, n))),
+    )
 
 
 #: Core signals recorded inside the loop (before the blocks' own); the others of SIGNALS are derived after it.
@@ -180,7 +210,7 @@ def update(m: Model, k, os_, cs, q_m, F_m, refs=None, x2=None, x3=None):
     x3 = est.i if x3 is None else x3
     inputs = ControlInputs(X_r=X_r, dX_r=dX_r, F_d=F_d, q=q_m, dq_hat=x2, i_hat=x3, F_e=F_m, dt=m.dt)
     cs2, u_cmd, out = m.controller.step(cs, inputs)
-    return cs2, sens.saturate(m.actuator, u_cmd), dict(out, X_r=X_r, dX_r=dX_r, F_d=F_d)
+    return cs2, drive.saturate(m.actuator, u_cmd), dict(out, X_r=X_r, dX_r=dX_r, F_d=F_d)
 
 
 def nominal_robot(m: Model):
@@ -210,7 +240,7 @@ def control_step(m: Model, k, ps, os_, cs, aux, refs=None):
     ``refs`` are :func:`references` at t_k if already evaluated."""
     t = k * m.dt
     X = m.plant.robot.fk(ps.q)
-    F_e = m.plant.environment.force(X, m.plant.robot.jacobian(ps.q) @ ps.dq)
+    F_e = plant_mod.contact_force(m.plant, ps)
     q_m, F_m, F_filt = sens.measure(m.sensors, aux["F_filt"], k, ps.q, F_e, m.dt)
     x2, x3 = state_inputs(m, ps)
     cs2, u_cmd, out = update(m, k, os_, cs, q_m, F_m, refs, x2=x2, x3=x3)
@@ -236,17 +266,13 @@ def control_step(m: Model, k, ps, os_, cs, aux, refs=None):
 
 
 def _healthy(m: Model, state, u, flat=None):
-    """True while the state is finite and the physical states, the estimate and u are within
-    ``m.max_state`` (``flat``: the same state packed into one vector, if the caller has it)."""
+    """The divergence rule (:func:`anic.metrics.bounded`) on the loop's state: True while the state is
+    finite and the physical states, the estimate and u are within ``m.max_state``. ``state`` starts
+    with the plant's and the observer's states; ``flat``: the whole state packed into one vector, if the
+    caller has it."""
     ps, os_ = state[0], state[1]
     est = m.observer.estimate(os_)
-    bound = m.max_state
-    small = jnp.concatenate([ps.q, ps.dq, ps.i, est.q, est.dq, est.i, u])
-    if flat is not None:
-        finite = jnp.all(jnp.isfinite(flat))
-    else:
-        finite = jnp.all(jnp.stack([jnp.all(jnp.isfinite(leaf)) for leaf in jax.tree_util.tree_leaves(state)]))
-    return jnp.all(jnp.abs(small) <= bound) & finite
+    return met.bounded(state if flat is None else flat, [ps.q, ps.dq, ps.i, est.q, est.dq, est.i, u], m.max_state)
 
 
 def derived_signals(m: Model, raw: dict, t):
@@ -274,7 +300,7 @@ def _advance(m: Model, k, carried, div, t_div, refs, unravel=None):
     ``vmap``, where packing copies become the larger cost; docs/performance.md)."""
     ps, os_, cs, aux = unravel(carried) if unravel is not None else carried
     ps2, os2, cs2, aux2, u, rec = control_step(m, k, ps, os_, cs, aux, refs)
-    new: Any = (ps2, os2, cs2, aux2)
+    new: Any = State(ps2, os2, cs2, aux2)
     if unravel is not None:
         new = ravel_pytree(new)[0]
         bad = (~div) & (~_healthy(m, (ps2, os2), u, flat=new))
@@ -286,9 +312,9 @@ def _advance(m: Model, k, carried, div, t_div, refs, unravel=None):
     return new, keep, t_div, rec, ~keep
 
 
-def _carry0(m: Model):
-    """Initial loop carry: (sample index, state, diverged, diverged_at_s)."""
-    return jnp.zeros((), jnp.int64), init_state(m), jnp.array(False), jnp.array(jnp.nan)
+def _carry0(m: Model) -> LoopCarry:
+    """The initial loop carry."""
+    return LoopCarry(k=jnp.zeros((), jnp.int64), state=init_state(m), diverged=jnp.array(False), t_div=jnp.array(jnp.nan))
 
 
 def _start(m: Model, n_samples: int, block: int):
@@ -301,41 +327,42 @@ def _start(m: Model, n_samples: int, block: int):
     return carry0, refs
 
 
-def _run(m: Model):
+def _run(m: Model) -> Run:
     B = m.weights_every
     n_blocks = -(-m.n_steps // B)
-    sizes = None
     carry0, refs = _start(m, n_blocks * B, B)
-    x0, unravel = ravel_pytree(carry0[1])
-    carry0 = (carry0[0], x0) + carry0[2:]
+    x0, unravel = ravel_pytree(carry0.state)
+    carry0 = carry0._replace(state=x0)
 
     names = _raw_names(m)
 
-    def inner(carry, refs):
-        nonlocal sizes
-        k, x, div, t_div = carry
-        x2, keep, t_div, rec, _ = _advance(m, k, x, div, t_div, refs, unravel)
-        sizes = [(name, rec[name].shape) for name in names]
-        flat = jnp.concatenate([jnp.ravel(rec[name]) for name in names])
-        return (k + 1, x2, keep, t_div), flat
+    def sample(carry: LoopCarry, refs):
+        x2, keep, t_div, rec, _ = _advance(m, carry.k, carry.state, carry.diverged, carry.t_div, refs, unravel)
+        return LoopCarry(carry.k + 1, x2, keep, t_div), rec
 
-    def outer(carry, refs):
+    # the record's layout (name, shape), from the shapes of one sample (abstract: no computation)
+    rec_shapes = jax.eval_shape(sample, carry0, jax.tree_util.tree_map(lambda a: a[0, 0], refs))[1]
+    sizes = [(name, rec_shapes[name].shape) for name in names]
+
+    def inner(carry: LoopCarry, refs):
+        carry, rec = sample(carry, refs)
+        return carry, jnp.concatenate([jnp.ravel(rec[name]) for name in names])
+
+    def outer(carry: LoopCarry, refs):
         carry, recs = jax.lax.scan(inner, carry, refs, length=B, unroll=UNROLL)
-        _, os_, cs, _ = unravel(carry[1])
+        _, os_, cs, _ = unravel(carry.state)
         return carry, (recs, weights_of(m, os_, cs))
 
-    _, os_, cs, _ = unravel(carry0[1])
+    _, os_, cs, _ = unravel(carry0.state)
     carry, (flat, weights) = jax.lax.scan(outer, carry0, refs, length=n_blocks)
     flat = flat.reshape((n_blocks * B, -1))[: m.n_steps]
     t = jnp.arange(m.n_steps) * m.dt
-    diverged, t_div = carry[2], carry[3]
     # samples at and after a divergence are NaN (the states were frozen there)
-    after = (diverged & (t >= t_div))[:, None]
+    after = (carry.diverged & (t >= carry.t_div))[:, None]
     flat = jnp.where(after, jnp.nan, flat)
     raw, i0 = {}, 0
     for name, a in zip(_REF, refs):
         raw[name] = jnp.where(after, jnp.nan, a.reshape((n_blocks * B,) + a.shape[2:])[: m.n_steps])
-    assert sizes is not None  # set while tracing the scan
     for name, shape in sizes:
         size = int(np.prod(shape))
         raw[name] = flat[:, i0 : i0 + size].reshape((m.n_steps,) + shape)
@@ -344,9 +371,9 @@ def _run(m: Model):
     w0 = weights_of(m, os_, cs)
     weights = {k: jnp.concatenate([w0[k][None], w]) for k, w in weights.items()}
     weights["t"] = (jnp.arange(0, n_blocks + 1) * B) * m.dt
-    ps_f, os_f, cs_f, _ = unravel(carry[1])
+    ps_f, os_f, cs_f, _ = unravel(carry.state)
     final = dict(plant=ps_f, observer=os_f, controller=cs_f)
-    return derived_signals(m, raw, t), weights, diverged, t_div, final
+    return Run(derived_signals(m, raw, t), weights, carry.diverged, carry.t_div, final)
 
 
 def _run_metrics(m: Model):
@@ -358,14 +385,14 @@ def _run_metrics(m: Model):
     n = m.q0.shape[0]
 
     def body(carry, _):
-        (k, x, div, t_div), acc = carry
-        x2, keep, t_div, rec, valid = _advance(m, k, x, div, t_div, None)
-        acc = met.online_update(acc, rec, k * m.dt, valid, m.actuator.voltage_limit if m.actuator.limit_voltage else 0.0)
-        return ((k + 1, x2, keep, t_div), acc), None
+        loop, acc = carry
+        x2, keep, t_div, rec, valid = _advance(m, loop.k, loop.state, loop.diverged, loop.t_div, None)
+        acc = met.online_update(acc, rec, loop.k * m.dt, valid, m.actuator.voltage_limit if m.actuator.limit_voltage else 0.0)
+        return (LoopCarry(loop.k + 1, x2, keep, t_div), acc), None
 
-    (carry, acc), _ = jax.lax.scan(body, (carry0, met.online_init(n)), None, length=m.n_steps)
+    (loop, acc), _ = jax.lax.scan(body, (carry0, met.online_init(n)), None, length=m.n_steps)
     out = met.online_finalize(acc, m.dt, pose=met.position_axes(n) < n, spatial=met.position_axes(n) >= 3)
-    out["diverged"], out["diverged_at_s"] = carry[2], carry[3]
+    out["diverged"], out["diverged_at_s"] = loop.diverged, loop.t_div
     return out
 
 
@@ -388,15 +415,16 @@ def compiled(m: Model):
     return _COMPILED[key], False
 
 
-def simulate(m: Model):
-    """Run one closed loop. Returns ``(signals, weights, diverged, diverged_at_s, final)``
-    as JAX arrays (see :func:`signal_table` for names and units). Calls :func:`anic.configure`."""
+def simulate(m: Model) -> Run:
+    """Run one closed loop. Returns a :class:`Run`, ``(signals, weights, diverged, diverged_at_s, final)``,
+    of JAX arrays (see :func:`signal_table` for names and units). Calls :func:`anic.configure`."""
     configure()
     return _run_jit(m)
 
 
-def simulate_batch(models: Model):
-    """Run a batch of models stacked along a leading axis (same static structure) under vmap."""
+def simulate_batch(models: Model) -> Run:
+    """Run a batch of models stacked along a leading axis (same static structure, :func:`stack`) under
+    vmap: a :class:`Run` whose arrays have the batch axis first."""
     configure()
     return _run_batch_jit(models)
 
@@ -409,5 +437,8 @@ def simulate_metrics_batch(models: Model):
 
 
 def stack(models: list[Model]) -> Model:
-    """Stack models of identical structure along a new leading axis for :func:`simulate_batch`."""
-    return jax.tree_util.tree_map(lambda *xs: jnp.stack(xs), *models)
+    """Stack models of identical structure along a new leading axis for :func:`simulate_batch` and
+    :func:`simulate_metrics_batch`. Done in NumPy (host arrays, as :mod:`anic.scenario.build` makes the
+    leaves): the same leaves, dtypes and structure as stacking device arrays leaf by leaf, 20x faster,
+    which a Monte Carlo study pays per chunk."""
+    return jax.tree_util.tree_map(lambda *xs: np.stack([np.asarray(x) for x in xs]), *models)
