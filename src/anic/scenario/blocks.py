@@ -27,8 +27,8 @@ from ..control.controller import ANIC
 from ..control.laws import PrintedLaw, RobustLaw, StiffnessLaw
 from ..control.observer import NAO
 from ..errors import ConfigError
-from ..world.contact import Edged, Environment, HuntCrossley, KelvinVoigt, Tilted
-from .parts import Nominal, arr, layer, rbf, wall_rotation
+from ..world.contact import Edged, Environment, HuntCrossley, KelvinVoigt
+from .parts import Nominal, Scene, arr, layer, rbf, scene, tilted
 from .registry import (
     CONTROLLERS,
     ENVIRONMENTS,
@@ -469,19 +469,17 @@ ENVIRONMENTS.register(
 # --------------------------------------------------------------------------- building from a scenario
 
 
-def environment(cfg: Any, turned: bool = True) -> Environment:
+def environment(cfg: Any, turned: bool = True, sc: Scene | None = None) -> Environment:
     """The actual environment block of a resolved scenario (``environment.model``), cut off where the
     surface ends when ``environment.edge_t1`` is set (:class:`~anic.world.contact.Edged`), turned against
     the loop's frame when ``environment.normal`` is not ``controller.normal_nominal``
-    (:class:`~anic.world.contact.Tilted`; ``turned=False``: in its own frame, e.g. for its stiffness)."""
+    (:func:`~anic.scenario.parts.tilted`; ``turned=False``: in its own frame, e.g. for its stiffness;
+    ``sc``: the scene, if the caller has made it)."""
     entry = ENVIRONMENTS[cfg["environment.model"]]
     env = entry.make(Keys(cfg, entry.reads, f"environment model {entry.name!r}"))
     if cfg["environment.edge_t1"]:
         env = Edged(env, arr(cfg["environment.edge_t1"][0]), arr(cfg["environment.edge_width"]))
-    R = wall_rotation(cfg) if turned else None
-    if R is not None:  # the wall turned against the one the controllers are told of (the loop's frame)
-        env = Tilted(env, arr(R))
-    return env
+    return tilted(env, scene(cfg) if sc is None else sc) if turned else env
 
 
 def controller(cfg: Any, nom: Nominal, **ablation):

@@ -17,7 +17,7 @@ from ..errors import ArgumentError, ConfigError
 from ..world import plant as plant_mod
 from ..world.robots.base import Framed, check_robot
 from .blocks import controller, environment
-from .parts import actuator, arm, arr, disturbance, framed, motor, nominal, reference, scene, sensors, tilted
+from .parts import actuator, arm, arr, disturbance, framed, motor, nominal, reference, scene, sensors
 
 __all__ = ["build", "with_robot"]
 
@@ -48,7 +48,7 @@ def build(
         coulomb=arr(cfg["plant.friction.coulomb"]),
         v_smooth=arr(cfg["plant.friction.v_smooth"]),
         disturbance=disturbance(cfg),
-        environment=tilted(environment(cfg, turned=False), sc),
+        environment=environment(cfg, sc=sc),
         actuator=act if act.limit_current else None,
     )
     ctrl, obs, entry = controller(cfg, nominal(cfg, sc), **(flags if cfg["controller.kind"] == "anic" else {}))
