@@ -100,6 +100,15 @@ def position_axes(d: int) -> int:
     return 3 if d == 6 else d
 
 
+def task_kind(d: int) -> tuple[int, bool, bool]:
+    """``(P, pose, spatial)`` of a task of ``d`` coordinates (``d`` the task's, never the joint count
+    n: a redundant arm has d < n): P position axes, whether it has an orientation part (a pose task)
+    and whether it has a second tangential axis t2 (three position coordinates). The one place every
+    metric asks what the task is (issue 31)."""
+    P = position_axes(d)
+    return P, P < d, P >= 3
+
+
 def regulation_problems(m: dict, voltage_plausible: float = 0.0, voltage_limit: float = 0.0) -> list[str]:
     """Why a run with metrics ``m`` does not regulate (an empty list when it does): it diverged; its
     force error RMS in contact exceeds the desired force itself (mean |F_d|); or, without an actuator
@@ -138,14 +147,14 @@ def compute(
     in_c &= valid
     late = (t >= OBSERVER_AFTER_S) & valid
     E = sig["X_r"] - sig["X"]
-    P = position_axes(E.shape[1])
+    P, pose, spatial = task_kind(E.shape[1])
     F_err = sig["F_d"][:, 0] - sig["F_e"][:, 0]
     out = {
         "rms_pos_err_free_m": _rms_norm(E[:, :P], free),
-        "rms_orient_err_free_rad": _rms_norm(E[:, 3:], free) if P < E.shape[1] else None,
+        "rms_orient_err_free_rad": _rms_norm(E[:, P:], free) if pose else None,
         "rms_pos_err_n_free_m": _rms_norm(E[:, 0], free),
         "rms_pos_err_t1_free_m": _rms_norm(E[:, 1], free),
-        "rms_pos_err_t2_free_m": _rms_norm(E[:, 2], free) if P >= 3 else None,
+        "rms_pos_err_t2_free_m": _rms_norm(E[:, 2], free) if spatial else None,
         "rms_force_err_contact_N": _rms_norm(F_err, in_c),
         "max_abs_force_err_contact_N": _max_abs(F_err, in_c),
         "rms_pos_err_t_contact_m": _rms_norm(E[:, 1:P], in_c),
@@ -240,7 +249,7 @@ def online_update(acc: dict, rec: dict, t, valid, voltage_limit=0.0) -> dict:
     entered = c & (acc["prev_contact"] < 0.5)
     t_entry = jnp.where(entered, t, acc["t_entry"])
     E = rec["X_r"] - rec["X"]
-    P = position_axes(E.shape[0])
+    P, _, spatial = task_kind(E.shape[0])
     F_err = rec["F_d"][0] - rec["F_e"][0]
     free = v * ((jnp.all(rec["contact"] < 0.5)) & (t >= FREE_AFTER_S))
     win = v * (c & (t - t_entry >= CONTACT_SETTLE_S))
@@ -254,7 +263,7 @@ def online_update(acc: dict, rec: dict, t, valid, voltage_limit=0.0) -> dict:
         free_o2=acc["free_o2"] + free * jnp.sum(E[P:] ** 2),
         free_n2=acc["free_n2"] + free * E[0] ** 2,
         free_t12=acc["free_t12"] + free * E[1] ** 2,
-        free_t22=acc["free_t22"] + free * (E[2] ** 2 if P >= 3 else 0.0),
+        free_t22=acc["free_t22"] + free * (E[2] ** 2 if spatial else 0.0),
         c_n=acc["c_n"] + win,
         c_f2=acc["c_f2"] + win * F_err**2,
         c_fd=acc["c_fd"] + win * jnp.abs(rec["F_d"][0]),
@@ -281,9 +290,10 @@ def online_update(acc: dict, rec: dict, t, valid, voltage_limit=0.0) -> dict:
     )
 
 
-def online_finalize(acc: dict, dt, pose: bool = False, spatial: bool = False) -> dict:
-    """Metrics from the accumulators (NaN where :func:`compute` gives None); ``spatial``: the task has
-    three position coordinates (so a second tangential axis)."""
+def online_finalize(acc: dict, dt, d: int = 2) -> dict:
+    """Metrics from the accumulators (NaN where :func:`compute` gives None) of a task of ``d``
+    coordinates (:func:`task_kind`; the task's d, not the joint count)."""
+    _, pose, spatial = task_kind(d)
     rms = lambda s, n: jnp.where(n > 0, jnp.sqrt(s / jnp.maximum(n, 1)), jnp.nan)
     mx = lambda a, n: jnp.where(n > 0, a, jnp.nan)
     return {
