@@ -505,9 +505,15 @@ def test_a_study_says_when_the_reference_stays_short_of_the_drawn_wall(reference
     for r in rows:
         assert r["reference_depth_m"] == pytest.approx(near[0]["reference_depth_m"] - (r["environment.x_e"] - 0.6), abs=2e-3)
     assert s["reference_short_of_wall"]["runs"] == 0 and not any("SHORT OF THE DRAWN WALL" in line for line in lines)
+    # a metric the task has not by design (case1: no orientation, no t2) is never reported empty
+    assert s["empty_metrics"] == [] and not any("EMPTY" in line for line in lines)
     lines.clear()
     s = _study(tmp_path / "f", runs=2, chunk=2, perturb=["environment.K_e*=uniform(-0.1, 0.1)"], overrides=FREE, log=lines.append)
     assert s["reference_short_of_wall"]["runs"] == 2 and any(
         "2 of 2 runs the reference stays SHORT OF THE DRAWN WALL" in line for line in lines
     )
     assert "ask for no contact" in (tmp_path / "f" / "summary.md").read_text()
+    # a study that measured nothing in contact says so (issue 31): the summary, summary.md, one log line per metric
+    assert "rms_force_err_contact_N" in s["empty_metrics"] and "rms_pos_err_free_m" not in s["empty_metrics"]
+    assert any(line.startswith("montecarlo: rms_force_err_contact_N is EMPTY in every run") for line in lines)
+    assert "Empty in every run" in (tmp_path / "f" / "summary.md").read_text()

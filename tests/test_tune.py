@@ -246,6 +246,9 @@ def test_a_time_budget_stops_before_the_next_generation_would_overrun(tmp_path, 
         (["tune", "case1", "--set", "tune.keys=['controller.K_c1=[5]']"], "tune.keys"),
         (["tune", "case1", "--set", "tune.population=1"], "tune.population"),
         (["tune", "case1", "--population", "3", "--draws", "3", "--devices", "2"], "--devices"),
+        # issue 31: an objective term the task has not (case1: planar, no t2) names the metric
+        (["tune", "case1", "--set", "tune.weights=['rms_pos_err_t2_free_m=1']"], "rms_pos_err_t2_free_m is not a metric of this task"),
+        (["tune", "case1", "--set", "tune.weights=['rms_orient_err_free_rad=1']"], "rms_orient_err_free_rad is not a metric"),
     ],
 )
 def test_bad_input_one_line_exit_2(argv, text, tmp_path, monkeypatch):
@@ -253,6 +256,33 @@ def test_bad_input_one_line_exit_2(argv, text, tmp_path, monkeypatch):
     rc, out, err = call_cli(argv + ["--out", str(tmp_path / "o")])
     assert rc == 2 and out == "" and len(err.strip().splitlines()) == 1 and text in err, err
     assert not (tmp_path / "o").exists()
+
+
+def test_a_tuning_that_measures_nothing_stops_naming_the_metric(tmp_path, monkeypatch):
+    """issue 31: the wall out of reach, so no run has a contact window: the scenario's own gains score the
+    penalty on every draw; the command stops with one line naming the metric, exit 2, nothing written."""
+    monkeypatch.chdir(tmp_path)
+    argv = ["tune", "case1", "--set", "simulation.duration=6.0", "--set", "environment.x_e=5.0", "--population", "4"]
+    argv += ["--draws", "2", "--heldout", "2", "--generations", "1", "--devices", "1", "--no-figures", "--out", str(tmp_path / "o")]
+    rc, out, err = call_cli(argv)
+    err = err.strip().splitlines()[-1]  # after the progress lines: the error, one line
+    assert rc == 2 and err.startswith("anic: error: `tune.weights`"), err
+    assert "rms_force_err_contact_N is empty in every run of the scenario's own gains" in err and "penalty" in err, err
+    assert not (tmp_path / "o").exists()
+
+
+def test_candidates_or_held_out_draws_that_measure_nothing_are_found():
+    """The rule behind the stop, on rows: a weighted metric NaN in every simulated row (diverged and invalid
+    rows have no metrics and do not count); one row with a number is enough; orientation skipped off a pose task."""
+    nan, w = math.nan, {"rms_pos_err_free_m": 1.0, "rms_force_err_contact_N": 1.0, "rms_orient_err_free_rad": 1.0}
+    ok = lambda f: {"status": "ok", "rms_pos_err_free_m": 0.01, "rms_force_err_contact_N": f, "rms_orient_err_free_rad": nan}  # noqa: E731
+    div = {"status": "diverged", "rms_pos_err_free_m": nan, "rms_force_err_contact_N": nan, "rms_orient_err_free_rad": nan}
+    assert tu._unmeasured([ok(nan), ok(nan), div], w, pose=False) == "rms_force_err_contact_N"
+    assert tu._unmeasured([ok(nan), ok(0.3)], w, pose=False) is None
+    assert tu._unmeasured([ok(0.3)], w, pose=True) == "rms_orient_err_free_rad"
+    assert tu._unmeasured([div], w, pose=False) is None  # nothing simulated to judge: the divergence rule scores it
+    with pytest.raises(ConfigError, match="rms_force_err_contact_N is empty in every run of generation 3"):
+        tu._check_measures([ok(nan)], w, False, "generation 3's 4 candidates", 1000.0)
 
 
 def test_the_command_writes_a_tuning_that_anic_run_takes(tmp_path, monkeypatch):

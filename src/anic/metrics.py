@@ -109,6 +109,26 @@ def task_kind(d: int) -> tuple[int, bool, bool]:
     return P, P < d, P >= 3
 
 
+def task_lacks(d: int) -> frozenset[str]:
+    """The metrics a task of ``d`` coordinates does not have (None in every run of it, by design)."""
+    _, pose, spatial = task_kind(d)
+    return frozenset(k for k, has in (("rms_orient_err_free_rad", pose), ("rms_pos_err_t2_free_m", spatial)) if not has)
+
+
+def empty_window_hint(key: str) -> str:
+    """Why a metric's window can be empty in a run, in words (for the studies' messages)."""
+    if key.endswith("_contact_N") or key.endswith("_contact_m"):
+        return (
+            f"no sample in contact {CONTACT_SETTLE_S:g} s after an entry: the reference must reach the wall "
+            "(environment.x_e) and stay there long enough within simulation.duration"
+        )
+    if "_free_" in key:
+        return (
+            f"no free-space sample at t >= {FREE_AFTER_S:g} s: simulation.duration must exceed {FREE_AFTER_S:g} s with the arm off the wall"
+        )
+    return f"no sample at t >= {OBSERVER_AFTER_S:g} s (simulation.duration), or a controller that has no such output"
+
+
 def regulation_problems(m: dict, voltage_plausible: float = 0.0, voltage_limit: float = 0.0) -> list[str]:
     """Why a run with metrics ``m`` does not regulate (an empty list when it does): it diverged; its
     force error RMS in contact exceeds the desired force itself (mean |F_d|); or, without an actuator

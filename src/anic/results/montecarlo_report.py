@@ -60,6 +60,11 @@ def summary_markdown(s: dict) -> str:
             if (r := s.get("reference_short_of_wall", {})).get("runs")
             else []
         ),
+        *(
+            [f"**Empty in every run** (no sample in the metric's window; the study measured nothing there): {', '.join(e)}.", ""]
+            if (e := s.get("empty_metrics"))
+            else []
+        ),
         f"Metrics over {s['metrics_over']}:",
         "",
         "| metric | unit | n | median | p95 | max |",

@@ -37,8 +37,9 @@ import pyarrow as pa
 
 from .._version import __version__
 from ..errors import ArgumentError
-from ..metrics import METRICS, ONLINE_KEYS, regulation_problems
+from ..metrics import METRICS, ONLINE_KEYS, empty_window_hint, regulation_problems, task_lacks
 from ..results.montecarlo_report import make_figures, summary_markdown
+from ..scenario.arm import task_dim
 from ..scenario.resolve import resolve, to_toml
 from ..scenario.specs import Spec, parameter_columns, parse_spec
 from .batch import Draw, check_draws, invalid_row, mesh, prepare, reference_depth, simulate
@@ -147,10 +148,13 @@ def summarize(
     *,
     voltage_plausible: float = 0.0,
     voltage_limit: float = 0.0,
+    absent: Iterable[str] = (),
 ) -> dict:
     """summary.json content: success rate, failure reasons, median / p95 / max of every metric.
     ``not_regulating`` counts the runs that did not diverge but do not regulate
-    (:func:`anic.metrics.regulation_problems` with the scenario's voltage rule)."""
+    (:func:`anic.metrics.regulation_problems` with the scenario's voltage rule). ``empty_metrics``
+    lists the metrics empty in every run with status ok, but for those in ``absent`` (which the
+    task or controller has not by design: :func:`_absent_by_design`)."""
     n = len(rows)
     succ = [success_of(r, pos_m, force_N) for r in rows]
     k = int(sum(succ))
@@ -171,6 +175,8 @@ def summarize(
     for key in ONLINE_KEYS:
         metrics[key] = {"unit": METRICS[key][0], **_stats(r[key] for r in ok)}
     metrics["diverged_at_s"] = {"unit": "s", **_stats(r["diverged_at_s"] for r in rows if r["status"] == "diverged")}
+    absent = set(absent)
+    empty = [k for k in ONLINE_KEYS if ok and k not in absent and metrics[k]["n"] == 0]
     params = {
         c: {"min": min(v), "median": float(np.median(v)), "max": max(v)} if v else None
         for c in param_cols
@@ -207,6 +213,7 @@ def summarize(
         "invalid_reasons": invalid_reasons,
         "metrics_over": "runs with status ok (valid, not diverged); NaN (empty window) values left out, n says how many are left",
         "metrics": metrics,
+        "empty_metrics": empty,
         "parameters": params,
     }
 
@@ -451,6 +458,13 @@ def run_study(
     return _finish(out, rows, base, specs, definition, wall, len(todo), figures, say)
 
 
+def _absent_by_design(base: dict) -> frozenset[str]:
+    """Metrics a run of ``base`` has not by construction: those of its task (metrics.task_lacks) and,
+    for a controller other than the ANIC, its networks' outputs."""
+    nets = {"max_abs_nn1_N", "max_abs_nn2_V"} if base["controller.kind"] != "anic" else set()
+    return task_lacks(task_dim(base)) | nets
+
+
 def _finish(out: Path, rows, base, specs, definition, wall, n_run_chunks, figures, say) -> dict:
     pos_m, force_N = base["montecarlo.success_pos_m"], base["montecarlo.success_force_N"]
     param_cols = parameter_columns(specs, base)
@@ -465,6 +479,7 @@ def _finish(out: Path, rows, base, specs, definition, wall, n_run_chunks, figure
         param_cols,
         voltage_plausible=base["simulation.voltage_plausible"],
         voltage_limit=base["actuator.voltage_limit"],
+        absent=_absent_by_design(base),
     )
     steps = definition["runs"] * int(round(base["simulation.duration"] / base["simulation.dt"]))
     summary["timing"] = {
@@ -482,6 +497,8 @@ def _finish(out: Path, rows, base, specs, definition, wall, n_run_chunks, figure
     _write_tables(out, rows, succ, param_cols, meta)
     atomic_write(out / "summary.json", json.dumps(summary, indent=2, allow_nan=False, default=json_default) + "\n")
     atomic_write(out / "summary.md", summary_markdown(summary))
+    for k in summary["empty_metrics"]:
+        say(f"montecarlo: {k} is EMPTY in every run ({empty_window_hint(k)}): the summary has no number for it")
     nr = summary["failure_reasons"]["not_regulating"]
     if nr:
         say(

@@ -48,12 +48,13 @@ from cmaes import CMA
 
 from .._version import __version__
 from ..errors import ArgumentError, ConfigError
+from ..metrics import empty_window_hint, task_lacks
 from ..results.tune_report import HELDOUT_OFFSET, SCALES, convergence_figure, report_markdown
-from ..scenario.arm import is_pose
+from ..scenario.arm import is_pose, task_dim
 from ..scenario.blocks import free_pole
 from ..scenario.registry import CONTROLLERS
 from ..scenario.resolve import resolve, to_toml
-from ..scenario.schema import PRESETS
+from ..scenario.schema import PRESETS, SCHEMA
 from ..scenario.specs import Dimension, parse_dimension, parse_spec, parse_weights
 from .batch import Draw, check_draws, invalid_row, mesh, prepare, simulate
 from .montecarlo import success_of
@@ -154,6 +155,42 @@ def voltage_excess(row: dict, cfg: dict) -> float:
 
 def aggregate(scores: np.ndarray, q: float) -> float:
     return float(np.quantile(np.asarray(scores, float), q))
+
+
+def _check_weights_of_task(base: dict, weights: dict[str, float]) -> None:
+    """A weighted term the task has not (an orientation error of a position task, t2 of a planar one)
+    is refused naming it; the default objective's orientation term is dropped for a position task."""
+    default = weights == parse_weights(SCHEMA["tune.weights"].default)
+    d = task_dim(base)
+    for k, w in weights.items():
+        if w and k in task_lacks(d) and not (default and k == "rms_orient_err_free_rad"):
+            raise ConfigError(
+                "tune.weights",
+                f"{k} is not a metric of this task ({d} task coordinates: robot.task_axes), so every run would score "
+                f"the penalty; drop the term {k}={w:g}",
+            )
+
+
+def _unmeasured(rows: list[dict], weights: dict[str, float], pose: bool) -> str | None:
+    """A weighted metric that is empty (NaN) in every simulated, not diverged row, if any: every such
+    row then scores the penalty, and the others score at least it."""
+    ok = [r for r in rows if r["status"] == "ok"]
+    for k, w in weights.items():
+        if w and ok and not (k == "rms_orient_err_free_rad" and not pose) and all(r[k] != r[k] for r in ok):
+            return k
+    return None
+
+
+def _check_measures(rows: list[dict], weights: dict[str, float], pose: bool, what: str, penalty: float) -> None:
+    """Stop (:class:`ConfigError` on ``tune.weights``, one line) when ``rows`` measure nothing: a
+    weighted metric empty in every run, so every run scores the penalty and no candidate can move."""
+    k = _unmeasured(rows, weights, pose)
+    if k is not None:
+        raise ConfigError(
+            "tune.weights",
+            f"{k} is empty in every run of {what} ({empty_window_hint(k)}): each scores the penalty {penalty:g}, "
+            "the tuning would measure nothing; change the scenario or drop the term",
+        )
 
 
 # --------------------------------------------------------------------------- evaluation
@@ -327,6 +364,7 @@ def tune(
             "nothing to tune: the default set is empty for this scenario; name the keys, e.g. tune.keys = ['controller.K_c1*=[0.1, 10]']",
         )
     weights = parse_weights(base["tune.weights"])
+    _check_weights_of_task(base, weights)
     pose = is_pose(base)
     P, K, M = base["tune.population"], base["tune.draws"], base["tune.heldout"]
     if not base["montecarlo.perturb"]:
@@ -346,8 +384,12 @@ def tune(
     state = _check_out(out, definition)
     ev = _Evaluator(base, W, devices)
     base_jobs: list[tuple[dict, int]] = [({}, i) for i in range(K)] + [({}, HELDOUT_OFFSET + j) for j in range(M)]
-    base_built: list[Draw] = []
-    if state is None:  # the rule for invalid draws, before anything is written
+    penalty = base["tune.divergence_penalty"]
+    stats = lambda rows: _rows_stats(rows, base, weights, pose, base["tune.quantile"])  # noqa: E731
+    u0 = np.array([d.to_unit(start(d, base)) for d in dims])
+    pad = len(dims) == 1  # the CMA-ES library needs two dimensions: a second one that nothing reads
+    t_start = time.perf_counter()
+    if state is None:  # the rules for invalid draws and for a scenario that measures nothing, before anything is written
         base_built = ev.build(base_jobs)
         check_draws(
             base_built[:K],
@@ -355,20 +397,17 @@ def tune(
             lambda m: say(f"tune: {m}"),
             "fix the perturbation set (montecarlo.perturb) so that its draws fit this scenario",
         )
-    out.mkdir(parents=True, exist_ok=True)
-    if state is None:
-        atomic_write(out / "manifest.json", json.dumps({"definition": definition, "jax_version": jax_version()}, indent=2) + "\n")
-    stats = lambda rows: _rows_stats(rows, base, weights, pose, base["tune.quantile"])  # noqa: E731
-    u0 = np.array([d.to_unit(start(d, base)) for d in dims])
-    pad = len(dims) == 1  # the CMA-ES library needs two dimensions: a second one that nothing reads
-    t_start = time.perf_counter()
-    if state is None:
         say(
             f"tune: {base['controller.kind']} on {source}: {len(dims)} dimensions, population {P}, {K} training draws, "
             f"{M} held-out draws, {W} runs of {base['simulation.duration']:g} s per generation"
         )
         t0 = time.perf_counter()
         rows = ev.simulate(base_built)
+        _check_measures(rows[:K], weights, pose, "the scenario's own gains on the training draws", penalty)
+        _check_measures(rows[K:], weights, pose, "the scenario's own gains on the held-out draws", penalty)
+    out.mkdir(parents=True, exist_ok=True)
+    if state is None:
+        atomic_write(out / "manifest.json", json.dumps({"definition": definition, "jax_version": jax_version()}, indent=2) + "\n")
         state = {
             "generation": 0,
             "history": [],
@@ -420,6 +459,7 @@ def tune(
             sols = [opt.ask() for _ in range(P)]
             cands = [candidate_overrides(dims, base, x[: len(dims)]) for x in sols]
             rows = ev.run([(c, i) for c in cands for i in range(K)])
+            _check_measures(rows, weights, pose, f"generation {g}'s {P} candidates", penalty)
             objs = []
             for c in range(P):
                 st = stats(rows[c * K : (c + 1) * K])
@@ -453,6 +493,7 @@ def tune(
         best = state["best"]
         t0 = time.perf_counter()
         held = ev.run([(best["overrides"], HELDOUT_OFFSET + j) for j in range(M)]) if best["overrides"] else state["base_heldout"]
+        _check_measures(held, weights, pose, "the best candidate on the held-out draws", penalty)
         state["best_heldout"] = held
         state["final_for"] = (state["generation"], best["generation"], best["candidate"])
         state["wall_s"] += time.perf_counter() - t0
