@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import json
 import math
-import pickle
 import tomllib
 
 import numpy as np
@@ -176,7 +175,7 @@ def test_a_detuned_gain_is_found_again(detuned):
 
 def test_outputs_tuned_toml_runs_the_best_candidate(detuned, tmp_path):
     out, ov, s = detuned
-    for name in ("tuned.toml", "report.md", "history.parquet", "tune.json", "manifest.json", "state.pkl"):
+    for name in ("tuned.toml", "report.md", "history.parquet", "tune.json", "manifest.json", "state.npz"):
         assert (out / name).is_file(), name
     cfg = resolve(out / "tuned.toml")
     want = resolve("case1", {**ov, **s["best"]["overrides"], "tune.population": 4, "tune.draws": 2, "tune.heldout": 2})
@@ -187,7 +186,7 @@ def test_outputs_tuned_toml_runs_the_best_candidate(detuned, tmp_path):
     rep = (out / "report.md").read_text()
     assert "held-out" in rep and "`controller.Lambda_free`" in rep and "Wilson" in rep
     # the report's success counts are those of the criterion on the stored rows
-    st = pickle.loads((out / "state.pkl").read_bytes())
+    st = tu.read_state(out)
     assert len(st["best_heldout"]) == 2 and s["after"]["heldout"]["runs"] == 2
     # the held-out plants are other draws than the training ones
     key = "rms_pos_err_free_m"
@@ -209,6 +208,47 @@ def test_same_seed_same_result_and_resume_goes_on(detuned, tmp_path):
     # a different definition in the same directory is refused
     with pytest.raises(StudyDirError, match="different tuning"):
         tu.tune("case1", ov, out=out, generations=4, **{**TINY, "draws": 3})
+
+
+def test_the_state_is_data_and_resumes_bit_for_bit(detuned, tmp_path):
+    """issue 31, point 5: DIR/state.npz holds numbers and JSON only (np.load refuses pickled objects: it
+    loads with allow_pickle=False), and the optimiser it puts back is the saved one bit for bit."""
+    out, ov, s = detuned
+    assert not (out / "state.pkl").exists()
+    with np.load(out / "state.npz", allow_pickle=False) as z:
+        assert all(z[k].dtype != object for k in z.files)
+    st = tu.read_state(out)
+    opt = tu._load_opt(st["opt"])
+    again = tu.read_state(out)["opt"]
+    for k, v in again["attrs"].items():
+        a = getattr(opt, k)
+        assert type(a) is type(v) and (v is None or np.array_equal(a, v, equal_nan=np.asarray(v).dtype.kind == "f")), k
+    assert [h["objective"] for h in st["history"]] == [h["objective"] for h in tu.read_history(out)]
+    assert isinstance(st["final_for"], tuple)
+    # a tuple, a numpy scalar and NaN come back as they went
+    from anic.studies import store
+
+    tree = {"t": (1, 2.5), "f": np.float32(0.1), "nan": math.nan, "a": np.arange(3, dtype=np.uint32)}
+    (tmp_path / "x.npz").write_bytes(store.dump_data(tree))
+    back = store.load_data(tmp_path / "x.npz")
+    assert back["t"] == (1, 2.5) and back["f"].dtype == np.float32 and back["f"] == np.float32(0.1) and math.isnan(back["nan"])
+    assert back["a"].dtype == np.uint32 and back["a"].tolist() == [0, 1, 2]
+    with pytest.raises(TypeError):
+        store.dump_data({"o": object()})
+
+
+def test_no_pickle_load_in_the_package():
+    """Nothing anic reads back from a directory is executable: no pickle (or dill, or allow_pickle=True) load in src/anic."""
+    from pathlib import Path
+
+    root = Path(anic.__file__).parent
+    bad = [
+        f"{p.relative_to(root)}:{i}"
+        for p in root.rglob("*.py")
+        for i, line in enumerate(p.read_text().splitlines(), 1)
+        if any(s in line for s in ("pickle.load", "pickle.Unpickler", "dill.load", "allow_pickle=True", "import pickle", "cloudpickle"))
+    ]
+    assert not bad, bad
 
 
 def test_nothing_better_keeps_the_scenario(tmp_path):
@@ -247,8 +287,14 @@ def test_a_time_budget_stops_before_the_next_generation_would_overrun(tmp_path, 
         (["tune", "case1", "--set", "tune.population=1"], "tune.population"),
         (["tune", "case1", "--population", "3", "--draws", "3", "--devices", "2"], "--devices"),
         # issue 31: an objective term the task has not (case1: planar, no t2) names the metric
-        (["tune", "case1", "--set", "tune.weights=['rms_pos_err_t2_free_m=1']"], "rms_pos_err_t2_free_m is not a metric of this task"),
-        (["tune", "case1", "--set", "tune.weights=['rms_orient_err_free_rad=1']"], "rms_orient_err_free_rad is not a metric"),
+        (
+            ["tune", "case1", "--devices", "1", "--set", "tune.weights=['rms_pos_err_t2_free_m=1']"],
+            "rms_pos_err_t2_free_m is not a metric of this task",
+        ),
+        (
+            ["tune", "case1", "--devices", "1", "--set", "tune.weights=['rms_orient_err_free_rad=1']"],
+            "rms_orient_err_free_rad is not a metric",
+        ),
     ],
 )
 def test_bad_input_one_line_exit_2(argv, text, tmp_path, monkeypatch):
@@ -364,15 +410,15 @@ def test_sigkill_mid_search_then_resume_equals_uninterrupted(detuned, tmp_path):
         assert p.poll() is None, p.stderr.read().decode()
         assert time.monotonic() - t0 < 180, "no generation saved"
         try:
-            if pickle.loads((out / "state.pkl").read_bytes())["generation"] >= 1:
+            if tu.read_state(out)["generation"] >= 1:
                 break
-        except (OSError, EOFError, pickle.UnpicklingError, KeyError):
+        except (OSError, ValueError, KeyError):
             pass
         time.sleep(0.002)
     os.kill(p.pid, signal.SIGKILL)
     p.wait()
     p.stderr.close()
-    done = pickle.loads((out / "state.pkl").read_bytes())["generation"]
+    done = tu.read_state(out)["generation"]
     assert 1 <= done < G and not (out / "report.md").exists(), "the kill came after the search had finished"
     r = subprocess.run(argv, env=env, capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr

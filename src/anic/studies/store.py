@@ -7,6 +7,8 @@
 - :func:`config_digest`: the SHA-256 of a scenario without the study's own keys.
 - :func:`write_parquet`: a table with the study's definition and units in its metadata.
 - :func:`wilson`: the 95 % Wilson interval of a success count.
+- :func:`dump_data` / :func:`load_data`: a state file of numbers and JSON (one ``.npz``), never
+  pickle: nothing read back from a directory is executable.
 """
 
 from __future__ import annotations
@@ -28,7 +30,18 @@ import pyarrow.parquet as pq
 from ..errors import StudyDirError
 from ..scenario.resolve import to_toml
 
-__all__ = ["atomic_write", "check_dir", "config_digest", "jax_version", "json_default", "no_nan", "write_parquet", "wilson"]
+__all__ = [
+    "atomic_write",
+    "check_dir",
+    "config_digest",
+    "dump_data",
+    "jax_version",
+    "json_default",
+    "load_data",
+    "no_nan",
+    "write_parquet",
+    "wilson",
+]
 
 
 def atomic_write(path: Path, data: bytes | str) -> None:
@@ -131,3 +144,65 @@ def wilson(k: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
     mid = (p + z * z / (2 * n)) / den
     half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
     return (max(0.0, mid - half), min(1.0, mid + half))
+
+
+# --------------------------------------------------------------------------- data-only state files
+
+_STATE_JSON = "state.json"
+
+
+def dump_data(tree: Any) -> bytes:
+    """``tree`` (dicts with string keys, lists, tuples, str, bool, int, float, None, numpy arrays and
+    scalars) as one ``.npz`` file: the structure as JSON (entry ``state.json``), every array as its
+    own entry. Numbers come back bit for bit (JSON writes floats exactly; numpy scalars keep their
+    dtype); nothing in the file is executable (:func:`load_data` reads it with ``allow_pickle=False``).
+    Anything else (an object, an object array) is a ``TypeError``: it has no data-only form."""
+    arrays: dict[str, np.ndarray] = {}
+
+    def enc(x: Any) -> Any:
+        if isinstance(x, np.ndarray):
+            if x.dtype.hasobject:
+                raise TypeError("an object array has no data-only form")
+            name = f"a{len(arrays)}"
+            arrays[name] = x
+            return {"__array__": name}
+        if isinstance(x, np.generic):
+            return {"__scalar__": x.dtype.str, "value": x.item()}
+        if isinstance(x, dict):
+            if not all(isinstance(k, str) for k in x) or any(k.startswith("__") and k.endswith("__") for k in x):
+                raise TypeError(f"dict keys must be plain strings, got {list(x)!r}")
+            return {k: enc(v) for k, v in x.items()}
+        if isinstance(x, tuple):
+            return {"__tuple__": [enc(v) for v in x]}
+        if isinstance(x, list):
+            return [enc(v) for v in x]
+        if x is None or isinstance(x, (bool, int, float, str)):
+            return x
+        raise TypeError(f"{type(x).__name__} has no data-only form")
+
+    text = json.dumps(enc(tree))
+    buf = io.BytesIO()
+    np.savez_compressed(buf, **{_STATE_JSON: np.frombuffer(text.encode(), np.uint8)}, **arrays)
+    return buf.getvalue()
+
+
+def load_data(path: Path) -> Any:
+    """The tree :func:`dump_data` wrote to ``path`` (no pickle: object arrays are refused)."""
+    with np.load(path, allow_pickle=False) as z:
+        arrays = {k: z[k] for k in z.files}
+    text = arrays.pop(_STATE_JSON).tobytes().decode()
+
+    def dec(x: Any) -> Any:
+        if isinstance(x, list):
+            return [dec(v) for v in x]
+        if isinstance(x, dict):
+            if "__array__" in x:
+                return arrays[x["__array__"]]
+            if "__scalar__" in x:
+                return np.dtype(x["__scalar__"]).type(x["value"])
+            if "__tuple__" in x:
+                return tuple(dec(v) for v in x["__tuple__"])
+            return {k: dec(v) for k, v in x.items()}
+        return x
+
+    return dec(json.loads(text))

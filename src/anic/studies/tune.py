@@ -23,7 +23,7 @@ scenario's ``montecarlo.perturb`` plants, a population P and a seed (docs/tuning
   built on the K training draws: if every one is invalid the tuning stops there
   (:func:`anic.studies.batch.check_draws`).
 - **Resume.** After every generation the whole search state (CMA-ES, history, incumbent) is written
-  atomically to ``DIR/state.pkl``; a rerun with the same ``--out`` and definition goes on from there.
+  atomically to ``DIR/state.npz`` (numbers and JSON, no pickle: :func:`store.dump_data`); a rerun with the same ``--out`` and definition goes on from there.
   ``--generations G`` counts generations in all; ``--minutes M`` is the budget of one invocation.
 
 The search space and weights are parsed by :mod:`anic.scenario.specs`, the default space comes from
@@ -36,7 +36,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import pickle
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -59,7 +58,19 @@ from ..scenario.specs import Dimension, parse_dimension, parse_spec, parse_weigh
 from .batch import Draw, check_draws, invalid_row, mesh, prepare, simulate
 from .montecarlo import success_of
 from .progress import Progress
-from .store import atomic_write, check_dir, config_digest, jax_version, json_default, no_nan, read_parquet, wilson, write_parquet
+from .store import (
+    atomic_write,
+    check_dir,
+    config_digest,
+    dump_data,
+    jax_version,
+    json_default,
+    load_data,
+    no_nan,
+    read_parquet,
+    wilson,
+    write_parquet,
+)
 
 __all__ = ["HELDOUT_OFFSET", "SCALES", "candidate_overrides", "default_keys", "read_history", "score", "tune"]
 
@@ -279,32 +290,44 @@ def _definition(base: dict, dims: list[Dimension], weights: dict, K: int, M: int
     }
 
 
+#: the search state in DIR: numbers and JSON (store.dump_data), never pickle
+STATE_FILE = "state.npz"
+
+
+def read_state(out: str | Path) -> dict:
+    """The saved search state of the tuning in ``out`` (the optimiser as its attributes: ``opt`` =
+    {"attrs": ..., "rng": ...}); raises ``OSError`` / ``ValueError`` / ``KeyError`` on a missing or bad file."""
+    state = load_data(Path(out) / STATE_FILE)
+    if not isinstance(state, dict) or not isinstance(state.get("opt"), dict):
+        raise ValueError(f"{out}/{STATE_FILE} is not a tuning state")
+    return state
+
+
 def _check_out(out: Path, definition: dict) -> dict | None:
     """Create or check DIR; the saved state if it resumes a tuning with the same definition."""
     if not check_dir(out, definition, "tuning", "tuning", ["controller", "keys", "draws", "population", "seed", "base_config_sha256"]):
         return None
     try:
-        with open(out / "state.pkl", "rb") as f:
-            state = pickle.load(f)
-    except (OSError, pickle.UnpicklingError, EOFError):
+        state = read_state(out)
+        state["opt"] = _load_opt(state["opt"])
+    except (OSError, ValueError, KeyError, TypeError, EOFError):
         return None
-    state["opt"] = _load_opt(state["opt"])
     return state
 
 
 def _save_state(out: Path, state: dict) -> None:
-    """Write the search state atomically. The CMA-ES library's own pickling drops its random generator
-    (it makes a fresh, unseeded one on loading) and re-symmetrises the covariance (a last-bit change),
-    so the object's attributes are stored as they are, with the generator's state, and put back by
-    :func:`_load_opt`: a resumed search draws exactly what the uninterrupted one would (a test checks it)."""
+    """Write the search state atomically, as numbers and JSON (``state.npz``, :func:`store.dump_data`;
+    nothing read back is executable). The CMA-ES object is stored as its attributes (numbers and
+    arrays) with its random generator's state, and put back by :func:`_load_opt` bit for bit: a
+    resumed search draws exactly what the uninterrupted one would (a test checks it)."""
     opt = state["opt"]
     attrs = {k: v for k, v in opt.__dict__.items() if k != "_rng"}
-    saved = {**state, "opt": {"class": type(opt), "attrs": attrs, "rng": opt._rng.get_state()}}
-    atomic_write(out / "state.pkl", pickle.dumps(saved))
+    saved = {**state, "opt": {"attrs": attrs, "rng": opt._rng.get_state()}}
+    atomic_write(out / STATE_FILE, dump_data(saved))
 
 
-def _load_opt(saved: dict):
-    opt = saved["class"].__new__(saved["class"])
+def _load_opt(saved: dict) -> CMA:
+    opt = CMA.__new__(CMA)
     opt.__dict__.update(saved["attrs"])
     opt._rng = np.random.RandomState()
     opt._rng.set_state(saved["rng"])
