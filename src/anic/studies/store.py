@@ -182,7 +182,8 @@ def dump_data(tree: Any) -> bytes:
 
     text = json.dumps(enc(tree))
     buf = io.BytesIO()
-    np.savez_compressed(buf, **{_STATE_JSON: np.frombuffer(text.encode(), np.uint8)}, **arrays)
+    entries: dict[str, Any] = {_STATE_JSON: np.frombuffer(text.encode(), np.uint8), **arrays}
+    np.savez_compressed(buf, **entries)
     return buf.getvalue()
 
 
