@@ -214,6 +214,71 @@ def test_out_of_box_actions_are_clipped_to_the_documented_bound():
     assert limited.action_space.high.tolist() == [24.0, 24.0]
 
 
+def test_anic_envs_is_an_attribute_after_a_plain_import():
+    """issue 31: docs/gym.md's ``anic.envs.ResidualANIC(...)`` as the first use; ``import anic`` alone does not import it."""
+    import subprocess
+    import sys
+
+    code = "import sys, anic\nassert 'anic.envs' not in sys.modules\nprint(anic.envs.ResidualANIC.__name__)\n"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert out.stdout.strip() == "ResidualANIC", out.stderr[-2000:]
+    with pytest.raises(AttributeError):
+        anic.no_such_thing  # noqa: B018
+
+
+def test_a_short_episode_is_judged_and_doing_nothing_is_worse_than_regulating():
+    """issue 31: in a 2 s episode (the metrics' windows start at 1-2 s) the free and late windows start at
+    T/2, so 0 V while the arm falls scores far below the ANIC, and no reward is earned before T/2."""
+    from anic.envs import core
+
+    keys = {"simulation.duration": 2.0}
+    assert [float(x) for x in core.window_starts(2.0)] == [1.0, 1.0]
+    assert [float(x) for x in core.window_starts(50.0)] == [FREE_AFTER_S, OBSERVER_AFTER_S]
+    zero = _episode(ContactEnv("case1", **keys), lambda obs: np.zeros(2))
+    anic_ = _episode(ResidualANIC(ContactEnv("case1", **keys)), lambda obs: np.zeros(2))
+    t = np.array([i["t"] for i in zero["info"]])
+    for rec in (zero, anic_):
+        r = np.array(rec["r"])
+        assert not r[t < 1.0].any() and rec["truncated"]
+    R0, R1 = sum(zero["r"]), sum(anic_["r"])
+    assert R0 < 100 * R1 < 0, (R0, R1)  # doing nothing: two orders of magnitude worse than regulating
+
+
+def test_the_reward_scale_multiplies_every_reward():
+    keys = {"simulation.duration": 0.3}
+    a = _episode(ContactEnv("case1", **keys), lambda obs: np.full(2, 5.0))
+    b = _episode(ContactEnv("case1", reward_scale=1000.0, **keys), lambda obs: np.full(2, 5.0))
+    assert any(a["r"]) and np.allclose(np.array(b["r"]), 1000.0 * np.array(a["r"]), rtol=1e-12, atol=0)
+    with pytest.raises(anic.ArgumentError, match="reward_scale"):
+        ContactEnv("case1", reward_scale=0.0, **keys)
+
+
+def test_a_misspelt_argument_is_named_with_the_nearest():
+    with pytest.raises(anic.ArgumentError, match="did you mean 'randomize'") as e:
+        gymnasium.make("anic/Contact-v0", scenario="case1", randomise=True)
+    assert "`randomise`" in str(e.value)
+    with pytest.raises(anic.ArgumentError, match="did you mean 'simulation.duration'"):
+        ContactEnv("case1", **{"simulation.duraton": 1.0})
+    with pytest.raises(anic.ArgumentError, match="did you mean 'residual_bound'"):
+        ContactVectorEnv(2, "case1", residual_bond=5.0)
+
+
+def test_the_residual_box_is_a_tenth_of_the_bound_or_the_given_one_and_clips():
+    keys = {"simulation.duration": 0.1}
+    res = ResidualANIC(ContactEnv("case1", **keys))
+    assert res.action_space.high.tolist() == [100.0, 100.0]  # 10 % of simulation.voltage_plausible = 1000 V
+    res.reset(seed=0)
+    _, _, _, _, info = res.step(np.array([500.0, -500.0]))  # clipped to the residual box
+    np.testing.assert_allclose(info["u"], info["u_model"] + np.array([100.0, -100.0]), rtol=0, atol=1e-9)
+    five = ResidualANIC(ContactEnv("case1", **keys), bound=5.0)
+    assert five.action_space.high.tolist() == [5.0, 5.0]
+    assert ContactEnv("case1", residual=True, residual_bound=2.0, **keys).action_space.high.tolist() == [2.0, 2.0]
+    with pytest.raises(anic.ArgumentError, match="residual=True"):
+        ContactEnv("case1", residual_bound=2.0, **keys)
+    with pytest.raises(anic.ArgumentError, match="bound"):
+        ResidualANIC(ContactEnv("case1", **keys), bound=-1.0)
+
+
 def test_a_reward_term_without_a_per_sample_form_is_refused():
     with pytest.raises(anic.ConfigError, match="max_abs_force_err_contact_N has no per-sample form"):
         ContactEnv("case1", **{"simulation.duration": 0.1, "tune.weights": ["rms_pos_err_free_m=1", "max_abs_force_err_contact_N=1"]})
@@ -237,6 +302,9 @@ def test_the_vector_env_steps_lanes_as_single_environments_and_autoresets():
         lane_obs.append(o)
         lane_r.append(r)
         assert trunc.tolist() == [k == 49] * 3 and not term.any()
+        # each lane's time and plant, as a single environment's info has them (issue 31)
+        np.testing.assert_allclose(info["t"], [k * 0.001] * 3, rtol=0, atol=1e-12)
+        assert info["draw"].tolist() == [5, 9, 11] and info["_t"].all() and info["_draw"].all()
     for j, draw in enumerate([5, 9, 11]):
         o, _ = single.reset(options={"draw": draw})
         np.testing.assert_array_equal(o["q"], lane_obs[0]["q"][j])
@@ -244,12 +312,16 @@ def test_the_vector_env_steps_lanes_as_single_environments_and_autoresets():
             o, r, *_ = single.step(actions[k, j])
             np.testing.assert_allclose(o["q"], lane_obs[k + 1]["q"][j], rtol=1e-12, atol=1e-14)
             np.testing.assert_allclose(r, lane_r[k][j], rtol=1e-12, atol=1e-18)
-    o, r, term, trunc, _ = envs.step(np.zeros((3, 2)))  # the step after the end: reset observation, reward 0
+    o, r, term, trunc, info = envs.step(np.zeros((3, 2)))  # the step after the end: reset observation, reward 0
     np.testing.assert_array_equal(o["q"], lane_obs[0]["q"])
     assert r.tolist() == [0.0] * 3 and not (term | trunc).any()
+    assert info["t"].tolist() == [0.0] * 3  # the reset sample's time
+    _, _, _, _, info = envs.step(np.zeros((3, 2)))
+    np.testing.assert_allclose(info["t"], [0.0] * 3, atol=1e-12)  # the first step of the new episode acts at t = 0
     # without draws every lane runs the scenario's own plant
     plain = ContactVectorEnv(2, "case1", keys)
-    o2, _ = plain.reset(seed=0)
+    o2, info = plain.reset(seed=0)
+    assert info["draw"].tolist() == [-1, -1] and not info["_draw"].any() and info["t"].tolist() == [0.0, 0.0]
     o1, _ = ContactEnv("case1", **keys).reset(seed=0)
     assert all(np.array_equal(o2[k][j], o1[k]) for k in o1 for j in range(2))
     with pytest.raises(anic.ArgumentError, match="randomize=True"):

@@ -19,11 +19,14 @@ draws the package):
   same loop against MuJoCo: :mod:`anic.twin` (needs ``anic[mujoco]``)
 - errors: :class:`AnicError` and its kinds :class:`ConfigError`, :class:`ArgumentError`,
   :class:`RobotModelError`, :class:`StudyDirError`
-- Gymnasium environments (``anic[gym]``): :mod:`anic.envs`; ``import anic`` registers
-  ``anic/Contact-v0`` for ``gymnasium.make`` when Gymnasium is installed
+- Gymnasium environments (``anic[gym]``): :mod:`anic.envs`, an attribute of ``anic`` (imported on
+  first use, so ``anic.envs.ResidualANIC`` works after a plain ``import anic``); ``import anic``
+  registers ``anic/Contact-v0`` for ``gymnasium.make`` when Gymnasium is installed
 - :func:`configure`: float64 and the XLA:CPU flag, which the entry points above set on first use;
   ``import anic`` itself changes nothing in the process.
 """
+
+import importlib as _importlib
 
 from ._pytree import pytree as pytree
 from ._pytree import static as static
@@ -75,6 +78,19 @@ from .world.robots.chain import Chain as Chain
 from .world.robots.chain import load_robot as load_robot
 
 _register_gym()  # anic/Contact-v0 for gymnasium.make, when Gymnasium is installed (anic.envs)
+
+
+def __getattr__(name: str):
+    """``anic.envs`` on first use (PEP 562): importing it imports Gymnasium, which ``import anic`` does not."""
+    if name == "envs":
+        try:
+            return _importlib.import_module(".envs", __name__)
+        except ModuleNotFoundError as e:
+            if e.name != "gymnasium":
+                raise
+            raise AttributeError("anic.envs needs Gymnasium: pip install 'anic[gym]'") from e
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 __all__ = [
     "CONTROLLERS",

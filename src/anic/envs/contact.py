@@ -31,6 +31,7 @@ The numerics are :mod:`anic.envs.core` compiled once per model structure (a draw
 
 from __future__ import annotations
 
+import difflib
 from pathlib import Path
 from typing import Any
 
@@ -48,6 +49,7 @@ from ..results.tune_report import SCALES
 from ..scenario.arm import is_pose, task_dim
 from ..scenario.build import build
 from ..scenario.resolve import resolve
+from ..scenario.schema import SCHEMA
 from ..scenario.specs import parse_spec, parse_weights
 from ..studies.batch import prepare
 from . import core
@@ -66,8 +68,16 @@ REWARD_TERMS = {
 MAX_REDRAWS = 100
 
 
-def task_of(cfg: dict) -> core.Task:
+#: the environment's own arguments (besides the scenario's dotted keys), for the did-you-mean of a misspelt one
+ENV_ARGUMENTS = ("scenario", "overrides", "variant", "randomize", "estimates", "residual", "reward_scale", "residual_bound")
+#: the default box of a residual action: this share of the environment's action bound (docs/gym.md)
+RESIDUAL_SHARE = 0.1
+
+
+def task_of(cfg: dict, reward_scale: float = 1.0) -> core.Task:
     """The reward's constants and the action bound of a resolved scenario (:class:`anic.envs.core.Task`)."""
+    if isinstance(reward_scale, bool) or not isinstance(reward_scale, int | float) or not (reward_scale > 0 and np.isfinite(reward_scale)):
+        raise ArgumentError("reward_scale", f"must be a positive number, got {reward_scale!r}")
     weights = parse_weights(cfg["tune.weights"])
     other = [k for k, w in weights.items() if w and k not in REWARD_TERMS]
     if other:
@@ -102,12 +112,25 @@ def task_of(cfg: dict) -> core.Task:
         u_bound=f(bound),
         penalty=f(cfg["tune.divergence_penalty"]),
         duration=f(cfg["simulation.duration"]),
+        reward_scale=f(reward_scale),
         n_pos=position_axes(task_dim(cfg)),
     )
 
 
 def scenario_of(scenario: str | Path | dict, overrides: dict | None, keys: dict, variant: str | None) -> dict:
-    """The resolved scenario of the environment's arguments (``overrides`` and dotted keyword keys together)."""
+    """The resolved scenario of the environment's arguments (``overrides`` and dotted keyword keys together).
+    A keyword that is neither an argument of the environment nor a scenario key is an
+    :class:`anic.ArgumentError` naming the nearest of both (``randomise`` -> ``randomize``)."""
+    for k in keys:
+        if k not in SCHEMA:
+            near = difflib.get_close_matches(k, [*ENV_ARGUMENTS, *SCHEMA], n=1, cutoff=0.7)
+            raise ArgumentError(
+                k,
+                "is neither an argument of the environment nor a scenario key"
+                + (
+                    f" (did you mean {near[0]!r}?)" if near else f"; the arguments are {', '.join(ENV_ARGUMENTS)}, and dotted scenario keys"
+                ),
+            )
     both = {**(overrides or {}), **keys}
     if isinstance(scenario, dict):
         return resolve(None, {**scenario, **both}) if both else scenario
@@ -170,6 +193,8 @@ class ContactEnv(gymnasium.Env):
         randomize: bool = False,
         estimates: bool = False,
         residual: bool = False,
+        reward_scale: float = 1.0,
+        residual_bound: float | None = None,
         **keys: Any,
     ):
         configure()
@@ -182,17 +207,16 @@ class ContactEnv(gymnasium.Env):
                 "randomize", "the scenario has no montecarlo.perturb set to draw plants from; add one or pass randomize=False"
             )
         self.model = self._draw(0)[1] if randomize else build(self.cfg)  # a draw's structure: every draw shares it
-        self.task = task_of(self.cfg)
+        self.task = task_of(self.cfg, reward_scale)
         m = self.model
         self.n = int(np.shape(m.q0)[0])
         self.d = int(np.shape(m.reference.X0)[0])
         self.dt = float(m.dt)
         self.n_steps = int(m.n_steps)
         self.frame = None if m.reference.frame is None else np.asarray(m.reference.frame)
-        b = float(self.task.u_bound)
-        self.action_space = spaces.Box(-b, b, (self.n,), np.float64)
         self.observation_space = observation_space(self.n, self.d, self.estimates)
         self._residual = bool(residual)
+        self._set_box(residual_bound)
         self._fns = _Compiled(self.model, self.task, self._residual, self.estimates)
         self._p = self._fns.pack(self.model, self.task)
         self._state = None
@@ -205,11 +229,27 @@ class ContactEnv(gymnasium.Env):
         """True when the action is added to the scenario's controller's voltage (:class:`ResidualANIC`)."""
         return self._residual
 
-    def set_residual(self, on: bool) -> None:
+    def set_residual(self, on: bool, bound: float | None = None) -> None:
+        """Switch the residual mode; ``bound`` [V]: the residual action's box (default
+        :data:`RESIDUAL_SHARE` of the action bound)."""
         if bool(on) != self._residual:
             self._residual = bool(on)
             self._fns = _Compiled(self.model, self.task, self._residual, self.estimates)
             self._state = None
+        self._set_box(bound)
+
+    def _set_box(self, residual_bound: float | None) -> None:
+        """The action box: ±the action bound (``task.u_bound``), or in the residual mode ±``residual_bound``
+        (default ``RESIDUAL_SHARE`` of it: a correction to the controller's voltage, not a second controller)."""
+        b = float(self.task.u_bound)
+        if self._residual:
+            b = RESIDUAL_SHARE * b if residual_bound is None else residual_bound
+            if isinstance(b, bool) or not isinstance(b, int | float) or not (b > 0 and np.isfinite(b)):
+                raise ArgumentError("residual_bound", f"must be a positive number of volts, got {residual_bound!r}")
+        elif residual_bound is not None:
+            raise ArgumentError("residual_bound", "bounds a residual action: make the environment with residual=True")
+        self.action_bound = float(b)  # [V]: the box is ±this (the residual's in the residual mode)
+        self.action_space = spaces.Box(-float(b), float(b), (self.n,), np.float64)
 
     # ------------------------------------------------------------------ draws
     def _draw(self, i: int):
@@ -251,6 +291,7 @@ class ContactEnv(gymnasium.Env):
             raise ArgumentError("action", f"expected {self.n} armature voltages [V] (one per joint), got shape {a.shape}")
         if not np.isfinite(a).all():
             raise ArgumentError("action", f"must be finite, got {a.tolist()}")
+        a = np.clip(a, -self.action_bound, self.action_bound)  # the documented box (the residual's, too)
         s, obs, r, term, trunc, u, u_model, terms = self._fns.step(self._p, self._state, a)
         self._state = s
         t = self._k * self.dt

@@ -28,7 +28,10 @@ The windows are the metrics' (docs/metrics.md) with the contact mode of D29's ru
 (:func:`anic.control.contact_mode.update_mode_measured`, the ANIC's, with ``controller.contact_force_on``,
 ``_off``, ``contact_lost_time``) applied to the measurements and the reference, whatever drives the arm:
 ``free_k`` outside contact from t = 2 s, ``settled_k`` from 0.5 s after contact was entered, ``late_k``
-from t = 1 s. A divergence (a non-finite state, or a state or u beyond ``simulation.max_state``)
+from t = 1 s; in an episode shorter than 4 s the free and late windows start at T/2 instead
+(:func:`window_starts`: a short episode is judged on its second half, it does not score 0). The
+return is of order 1 at the success thresholds (an error of ``montecarlo.success_pos_m`` all episode
+long returns -w_pos); ``Task.reward_scale`` multiplies every reward. A divergence (a non-finite state, or a state or u beyond ``simulation.max_state``)
 ends the episode (``terminated``) with the tuner's penalty -P (2 - t/T), P = ``tune.divergence_penalty``;
 the states are then held.
 """
@@ -48,7 +51,7 @@ from ..metrics import CONTACT_SETTLE_S, FREE_AFTER_S, OBSERVER_AFTER_S
 from ..world import plant as plant_mod
 from ..world import sensors as sens
 
-__all__ = ["REWARD_TERMS", "EnvState", "Task", "observe", "reset", "rollout", "step"]
+__all__ = ["REWARD_TERMS", "EnvState", "Task", "observe", "reset", "rollout", "step", "window_starts"]
 
 #: the parts of the reward, in the order :func:`step` returns them (``info["reward_terms"]``)
 REWARD_TERMS = ("position", "orientation", "force", "voltage_excess", "chatter")
@@ -73,6 +76,7 @@ class Task(Pytree):
     u_bound: Scalar  # [V] the action box: actuator.voltage_limit, else simulation.voltage_plausible
     penalty: Scalar  # tune.divergence_penalty
     duration: Scalar  # [s] T
+    reward_scale: Scalar = 1.0  # every reward (and the divergence's penalty) is multiplied by it
     n_pos: int = static(default=2)  # position coordinates of the task (the rest: rotation vector)
 
 
@@ -95,6 +99,14 @@ class EnvState(Pytree):
     t_entry: Scalar  # [s] when contact was last entered
     u_prev: Vec  # [V] the previous applied voltage (chatter term)
     done: jax.Array  # bool: the episode has ended (terminated or truncated)
+
+
+def window_starts(duration):
+    """``(t_free, t_late)`` [s]: where the reward's free-space and late (voltage) windows start in an
+    episode of ``duration`` T: the metrics' 2 s and 1 s, but never after T/2, so that an episode shorter
+    than the windows (T < 4 s) is judged on its second half instead of scoring 0 whatever the policy does."""
+    half = 0.5 * duration
+    return jnp.minimum(FREE_AFTER_S, half), jnp.minimum(OBSERVER_AFTER_S, half)
 
 
 def _sample(m: Model, k, ps, F_filt):
@@ -167,9 +179,10 @@ def step(m: Model, task: Task, s: EnvState, action, residual: bool = False):
     )
     c = contact[0] > 0.5
     t_entry = jnp.where(entered[0] > 0.5, t, s.t_entry)
-    free = jnp.all(contact < 0.5) & (t >= FREE_AFTER_S)
+    t_free, t_late = window_starts(task.duration)
+    free = jnp.all(contact < 0.5) & (t >= t_free)
     settled = c & (t - t_entry >= CONTACT_SETTLE_S)
-    late = t >= OBSERVER_AFTER_S
+    late = t >= t_late
     v_lim = jnp.maximum(task.v_lim, 1e-300)
     excess = jnp.maximum(0.0, jnp.max(jnp.abs(u)) / v_lim - 1.0) + jnp.any(jnp.abs(u) >= v_lim * (1 - 1e-9))
     excess = jnp.where(task.v_lim > 0, excess, 0.0)
@@ -204,7 +217,8 @@ def step(m: Model, task: Task, s: EnvState, action, residual: bool = False):
     )
     healthy = _healthy(m, (ps2, os2), u, flat=ravel_pytree((ps2, os2, cs2))[0])
     terminated = ~healthy
-    reward = jnp.where(terminated, reward - task.penalty * (2.0 - t / task.duration), reward)
+    reward = jnp.where(terminated, reward - task.penalty * (2.0 - t / task.duration), reward) * task.reward_scale
+    terms = terms * task.reward_scale
     new = jax.tree_util.tree_map(lambda old, x: jnp.where(terminated, old, x), s, new)  # a divergence holds the states
     truncated = (~terminated) & (k + 1 >= n_steps)
     new = new.replace(done=terminated | truncated)

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import gymnasium
 import numpy as np
-from gymnasium import spaces
 
 from ..errors import ArgumentError
 from .contact import ContactEnv
@@ -26,16 +25,19 @@ __all__ = ["ResidualANIC"]
 
 class ResidualANIC(gymnasium.Wrapper):
     """Wrap an ``anic/Contact-v0`` environment so that its action is a residual voltage [V] on top of
-    the scenario's controller. ``bound`` [V] sets the residual's box (default: the environment's action
-    bound); the applied voltage is clipped to the environment's bound and the drive's limit as before."""
+    the scenario's controller. ``bound`` [V] sets the residual's box ±bound (default: 10 % of the
+    environment's action bound, :data:`anic.envs.contact.RESIDUAL_SHARE`: ±100 V on Case 1, whose bound
+    is simulation.voltage_plausible = 1000 V, ±4.8 V at a ±48 V drive); an action outside it is clipped to
+    it, and the applied voltage u_controller + residual to the environment's bound and the drive's limit."""
 
     def __init__(self, env: gymnasium.Env, bound: float | None = None):
         base = env.unwrapped
         if not isinstance(base, ContactEnv):
             raise ArgumentError("env", f"ResidualANIC wraps an anic/Contact-v0 environment, got {type(base).__name__}")
         super().__init__(env)
-        b = float(base.task.u_bound) if bound is None else float(bound)
-        if not (b > 0 and np.isfinite(b)):
+        if bound is not None and (
+            isinstance(bound, bool) or not isinstance(bound, int | float | np.floating) or not (bound > 0 and np.isfinite(bound))
+        ):
             raise ArgumentError("bound", f"must be a positive number of volts, got {bound!r}")
-        base.set_residual(True)
-        self.action_space = spaces.Box(-b, b, (base.n,), np.float64)
+        base.set_residual(True, None if bound is None else float(bound))
+        self.action_space = base.action_space

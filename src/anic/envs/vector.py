@@ -74,13 +74,25 @@ class ContactVectorEnv(VectorEnv):
         randomize: bool = False,
         estimates: bool = False,
         residual: bool = False,
+        reward_scale: float = 1.0,
+        residual_bound: float | None = None,
         **keys: Any,
     ):
         configure()
         if not (isinstance(num_envs, int | np.integer) and num_envs >= 1):
             raise ArgumentError("num_envs", f"must be a whole number >= 1, got {num_envs!r}")
         # one single environment holds the scenario, its checks, the spaces and the draws
-        self.single = ContactEnv(scenario, overrides, variant=variant, randomize=randomize, estimates=estimates, residual=residual, **keys)
+        self.single = ContactEnv(
+            scenario,
+            overrides,
+            variant=variant,
+            randomize=randomize,
+            estimates=estimates,
+            residual=residual,
+            reward_scale=reward_scale,
+            residual_bound=residual_bound,
+            **keys,
+        )
         self.num_envs = int(num_envs)
         self.cfg, self.task, self.n, self.dt = self.single.cfg, self.single.task, self.single.n, self.single.dt
         self.randomize = bool(randomize)
@@ -95,6 +107,8 @@ class ContactVectorEnv(VectorEnv):
         self._start: tuple | None = None  # each lane's reset state and observation (the autoreset's)
         self.draws: list[int] | None = None
         self._state: Any = None
+        self._k = np.zeros(self.num_envs, np.int64)  # each lane's sample index (info["t"])
+        self._ended = np.zeros(self.num_envs, bool)  # lanes that ended last step (they reset at this one)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         if seed is not None:
@@ -119,7 +133,18 @@ class ContactVectorEnv(VectorEnv):
             raise ArgumentError("options", "'draws' picks Monte Carlo plants: make the environment with randomize=True")
         self._state, obs = self._reset_fn(self._p) if self.randomize else self._reset_batch()
         self._start = (self._state, obs)
-        return _numpy(obs), {}
+        self._k[:], self._ended[:] = 0, False
+        return _numpy(obs), self._info({"t": np.zeros(self.num_envs)})
+
+    def _info(self, info: dict) -> dict:
+        """``info`` with each lane's ``draw`` (the Monte Carlo run; -1 and mask False without randomize)
+        and Gymnasium's ``_key`` masks."""
+        every = np.ones(self.num_envs, bool)
+        draw = np.asarray(self.draws if self.draws is not None else [-1] * self.num_envs, np.int64)
+        out = {**info, "draw": draw}
+        for k in list(out):
+            out[f"_{k}"] = every if k != "draw" or self.draws is not None else ~every
+        return out
 
     def _reset_batch(self):
         """The reset of every lane on the one model (no draws): the single lane's reset, repeated."""
@@ -140,7 +165,14 @@ class ContactVectorEnv(VectorEnv):
             raise ArgumentError(
                 "actions", "must be finite; lanes with NaN or inf: " + str(np.flatnonzero(~np.isfinite(a).all(axis=1)).tolist())
             )
+        b = self.single.action_bound
+        a = np.clip(a, -b, b)  # the documented box (the residual's, too)
         self._state, obs, r, term, trunc, u, terms = self._step_fn(self._p, self._state, a, *self._start)
-        every = np.ones(self.num_envs, bool)
-        info = {"u": np.asarray(u), "_u": every, "reward_terms": np.asarray(terms), "_reward_terms": every}
-        return _numpy(obs), np.asarray(r), np.asarray(term), np.asarray(trunc), info
+        # the time of the sample each lane acted at: 0 in a lane that autoresets now (its reset sample)
+        self._k = np.where(self._ended, 0, self._k)
+        t = self._k * self.dt
+        term, trunc = np.asarray(term), np.asarray(trunc)
+        self._k = np.where(self._ended, 0, self._k + 1)
+        self._ended = term | trunc
+        info = self._info({"t": t, "u": np.asarray(u), "reward_terms": np.asarray(terms)})
+        return _numpy(obs), np.asarray(r), term, trunc, info
