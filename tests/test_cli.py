@@ -163,15 +163,16 @@ def run_dir(tmp_path_factory):
     out = tmp_path_factory.mktemp("cli") / "case1_short"
     with pytest.MonkeyPatch.context() as mp:
         mp.setenv("ANIC_CACHE_DIR", "off")
-        rc, stdout, stderr = _call(["run", "case1", "--set", RUN_SET, "--no-figures", "--out", str(out)])
+        rc, stdout, stderr = _call(["run", "case1", "--set", RUN_SET, "--no-figures", "--csv", "--out", str(out)])
     return dict(rc=rc, stdout=stdout, stderr=stderr, out=out)
 
 
 def test_run_exits_0_and_writes_the_run_directory(run_dir):
     assert run_dir["rc"] == 0, run_dir["stderr"]
     out = run_dir["out"]
-    for f in ("metrics.json", "config.toml", "timeseries.csv", "timeseries.npz"):
+    for f in ("metrics.json", "config.toml", "timeseries.csv", "timeseries.parquet", "weights.npz"):  # the CSV: --csv
         assert (out / f).is_file(), f
+    assert not (out / "timeseries.npz").exists()  # the time series once (issue 31)
     assert not (out / "figures").exists()  # --no-figures
     assert "Traceback" not in run_dir["stderr"]
     # stdout is a JSON summary that agrees with metrics.json
@@ -188,15 +189,15 @@ def test_run_metrics_json(run_dir):
     assert m["wall_time_s"] > 0 and m["compile_time_s"] >= 0
     for k in ("rms_vel_obs_err_rad_s", "rms_current_obs_err_A", "max_abs_voltage_V", "max_abs_current_A"):
         assert isinstance(m[k], float) and np.isfinite(m[k]) and m[k] >= 0, k
-    # the metrics are those of the written time series
-    d = np.load(run_dir["out"] / "timeseries.npz")
+    # the metrics are those of the written time series (stored as float32: 7 significant digits)
+    d = anic.read_run(run_dir["out"])["signals"]
     late = d["t"] >= metrics_mod.OBSERVER_AFTER_S
-    np.testing.assert_allclose(m["max_abs_voltage_V"], np.abs(d["u"][late]).max(), rtol=1e-12)
-    np.testing.assert_allclose(m["max_abs_current_A"], np.abs(d["i"][late]).max(), rtol=1e-12)
-    np.testing.assert_allclose(m["peak_contact_force_N"], np.abs(d["F_e"][:, 0]).max(), rtol=1e-12, atol=0)
+    np.testing.assert_allclose(m["max_abs_voltage_V"], np.abs(d["u"][late]).max(), rtol=1e-7)
+    np.testing.assert_allclose(m["max_abs_current_A"], np.abs(d["i"][late]).max(), rtol=1e-7)
+    np.testing.assert_allclose(m["peak_contact_force_N"], np.abs(d["F_e"][:, 0]).max(), rtol=1e-7, atol=0)
     np.testing.assert_allclose(m["contact_time_s"], np.sum(d["contact"][:, 0] > 0.5) * 0.001, rtol=1e-12)
     e = d["dq"][late] - d["dq_hat"][late]
-    np.testing.assert_allclose(m["rms_vel_obs_err_rad_s"], np.sqrt(np.mean(np.sum(e**2, axis=1))), rtol=1e-10)
+    np.testing.assert_allclose(m["rms_vel_obs_err_rad_s"], np.sqrt(np.mean(np.sum(e**2, axis=1))), rtol=1e-5)
     if m["contact_time_s"] < metrics_mod.CONTACT_SETTLE_S:  # no settled contact window
         assert m["rms_force_err_contact_N"] is None and m["rms_pos_err_t_contact_m"] is None
 
@@ -220,16 +221,22 @@ def test_run_timeseries(run_dir):
     table = np.loadtxt(out / "timeseries.csv", delimiter=",", skiprows=1)
     assert table.shape == (n, len(header))
     np.testing.assert_allclose(table[:, 0], np.arange(n) * 0.001, atol=1e-12)
-    d = np.load(out / "timeseries.npz")
-    assert set(SIGNALS) <= set(d.files)
-    assert any(k.startswith("weights_") for k in d.files)
+    back = anic.read_run(out)
+    d = back["signals"]
+    assert set(SIGNALS) <= set(d) and {"W1", "W2", "t"} <= set(back["weights"])
     for name in SIGNALS:
         assert d[name].shape[0] == n, name
-    # the CSV columns are the npz signals (printed with 10 significant digits)
+    # the CSV columns (10 significant digits) are the Parquet file's (float32: 7), and the Parquet file is
+    # columnar with those very column names, readable without anic
+    import pyarrow.parquet as pq
+
+    pt = pq.read_table(out / "timeseries.parquet")
+    assert pt.column_names == header and pt.column("t").type == "double" and pt.column("q_1").type == "float"
     col = {h: j for j, h in enumerate(header)}
     for name, suffixes in (("q", "12"), ("u", "12"), ("dq_hat", "12"), ("F_e", ("n", "t1")), ("X", ("n", "t1"))):
         for k, suffix in enumerate(suffixes):
-            np.testing.assert_allclose(table[:, col[f"{name}_{suffix}"]], d[name][:, k], rtol=1e-9, atol=1e-12)
+            np.testing.assert_allclose(table[:, col[f"{name}_{suffix}"]], d[name][:, k], rtol=1e-7, atol=1e-12)
+    np.testing.assert_allclose(d["t"], table[:, 0], rtol=0, atol=1e-12)
     assert np.all(np.isfinite(d["q"]))
 
 

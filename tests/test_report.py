@@ -36,7 +36,8 @@ def dirs(tmp_path_factory):
     assert code == 0 and "report.html" in err
     anic.compare("case1", KEYS, only=["anic", "impedance_ct"], out=root / "compare")
     anic.run_study("case1", STUDY_KEYS, runs=6, out=root / "study", batch=6, chunk=6)
-    anic.tune("case1", KEYS, out=root / "tuning", generations=1, population=2, draws=2, heldout=2)
+    # 5 s, into contact: a tuning whose runs have no contact window measures nothing and stops (issue 31)
+    anic.tune("case1", STUDY_KEYS, out=root / "tuning", generations=1, population=2, draws=2, heldout=2)
     for k in ("compare", "study", "tuning"):
         anic.write_report(root / k)
     return root
@@ -66,12 +67,24 @@ def test_pages_load_nothing_from_outside(dirs):
     ).read_text()
 
 
+def tmp_path_factory_page(dirs) -> str:
+    """The study's page written into another directory beside it: its commands name the study from there."""
+    out = dirs / "pages" / "study.html"
+    out.parent.mkdir(exist_ok=True)
+    return anic.write_report(dirs / "study", out).read_text()
+
+
 def test_a_studys_rerun_command_reproduces_its_worst_run(dirs):
     rows = {r["run"]: r for r in read_rows(dirs / "study")}
     page = (dirs / "study" / "report.html").read_text()
     first = int(re.search(r"<table class='metrics' id='worst'>.*?<tr><th>(\d+)</th>", page, re.S).group(1))
     over = rerun_overrides(dirs / "study", first)
     assert over and all(f"--set {k}=" in page for k in over)
+    # relative to the page's directory (issue 31): a page that is sent still reruns from where it is unpacked
+    cmds = re.findall(r"<code class='rerun'>(.*?)</code>", page)
+    assert cmds and all(c.startswith("anic run config.toml --set ") and str(dirs) not in c for c in cmds), cmds[:1]
+    elsewhere = tmp_path_factory_page(dirs)
+    assert "anic run ../study/config.toml --set " in elsewhere
     res = anic.run(dirs / "study" / "config.toml", over)
     for key in ("rms_pos_err_free_m", "rms_force_err_contact_N", "max_abs_voltage_V"):
         assert res.metrics[key] is not None and math.isclose(res.metrics[key], rows[first][key], rel_tol=1e-6), key

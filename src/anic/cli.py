@@ -1,6 +1,6 @@
 """The ``anic`` command: a thin layer over the Python API.
 
-    anic run PRESET|FILE.toml [--out DIR] [--variant corrected|as_printed] [--set KEY=VALUE]... [--no-figures]
+    anic run PRESET|FILE.toml [--out DIR] [--variant corrected|as_printed] [--set KEY=VALUE]... [--no-figures] [--csv]
              [--animate [PATH.gif|PATH.mp4]]
     anic config PRESET|FILE.toml [--variant ...] [--set KEY=VALUE]...
     anic compare PRESET|FILE.toml [--out DIR] [--only NAME,...] [--set KEY=VALUE]... [--no-figures]
@@ -110,7 +110,7 @@ def cmd_run(a) -> int:
         except ValueError as e:
             raise ArgumentError("--animate", str(e)) from None
     res = run(config=cfg, log=_log)
-    write(res, out, figures=not a.no_figures, case=_case_of(a.scenario), log=_log, animation=animation)
+    write(res, out, figures=not a.no_figures, case=_case_of(a.scenario), log=_log, animation=animation, csv=a.csv)
     _report(a, out)
     m = res.metrics
     keys = [
@@ -126,8 +126,8 @@ def cmd_run(a) -> int:
     ]
     print(json.dumps({k: m[k] for k in keys}, indent=2))
     _log(
-        f"wrote {out}/ (metrics.json, config.toml, timeseries.csv, timeseries.npz{', figures/' if not a.no_figures else ''})"
-        + (f" and {animation}" if animation else "")
+        f"wrote {out}/ (metrics.json, config.toml, timeseries.parquet, weights.npz{', timeseries.csv' if a.csv else ''}"
+        f"{', figures/' if not a.no_figures else ''})" + (f" and {animation}" if animation else "")
     )
     if m["diverged"]:
         _log(f"the run DIVERGED at t = {m['diverged_at_s']:.3f} s ({res.variant} variant); data up to then is in {out}/")
@@ -280,6 +280,9 @@ def _args_run(r: argparse.ArgumentParser) -> None:
     _report_flag(r)
     r.add_argument("--out", help="output directory (default: out/<scenario>)")
     r.add_argument("--no-figures", action="store_true", help="skip the figures")
+    r.add_argument(
+        "--csv", action="store_true", help="also write timeseries.csv (the time series as text; timeseries.parquet is always written)"
+    )
     r.add_argument(
         "--animate",
         nargs="?",

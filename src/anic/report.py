@@ -8,7 +8,7 @@ only at files beside it (a comparison's entries' own pages, written with it).
 
 What kind of directory it is, is read from its files: ``comparison.json`` (``anic compare``),
 ``summary.json`` (``anic montecarlo``), ``tune.json`` (``anic tune``), ``metrics.json`` +
-``timeseries.npz`` (``anic run``). Every metric value in a table also sits in the cell's
+``timeseries.parquet`` (``anic run``). Every metric value in a table also sits in the cell's
 ``data-value`` attribute, exactly as the directory's JSON holds it (tests/test_report.py reads them in
 Chromium and compares).
 """
@@ -17,8 +17,11 @@ from __future__ import annotations
 
 import base64
 import html
+import io
 import json
 import math
+import os
+import shlex
 import tomllib
 from pathlib import Path
 from typing import Any
@@ -28,6 +31,7 @@ import numpy as np
 from ._version import __version__
 from .errors import ArgumentError
 from .metrics import METRICS
+from .results.rundir import has_timeseries, load_signals
 from .results.tables import fmt
 from .scenario.resolve import _flatten, resolve
 from .scenario.specs import parse_spec, sample_run
@@ -38,7 +42,9 @@ __all__ = ["KINDS", "kind_of", "write_report"]
 
 KINDS = ("run", "compare", "study", "tuning")
 #: the most samples a trace of an interactive plot holds (longer signals are shown every k-th sample, said on the page)
-MAX_POINTS = 10_000
+MAX_POINTS = 5_000
+#: colours of a figure as the page embeds it (a palette PNG: a quarter of the RGBA file's bytes; the file keeps its own)
+PAGE_COLOURS = 64
 #: the worst runs of a study listed with their rerun command
 WORST = 10
 
@@ -49,6 +55,7 @@ table{border-collapse:collapse;margin:.5rem 0;display:block;overflow-x:auto;max-
 td.value{text-align:right;white-space:nowrap;font-variant-numeric:tabular-nums}.bad{color:#b00020;font-weight:600}.good{color:#1b5e20}
 figure{margin:1rem 0}figure img{max-width:100%;border:1px solid #eee}figcaption{font-size:.9rem;color:#555}
 pre{background:#f6f6f6;padding:.8rem;overflow:auto;font-size:.8rem}code{background:#f3f3f3;padding:0 .2rem}
+code.rerun{display:block;white-space:pre-wrap;overflow-wrap:anywhere;font-size:.8rem}
 .meta{color:#555}.plot{width:100%;height:420px}.banner{padding:.6rem 1rem;border-radius:4px;margin:1rem 0}
 .banner.bad{background:#fdecea}.banner.good{background:#e8f5e9}
 """
@@ -68,11 +75,11 @@ def kind_of(path: str | Path) -> str:
         return "study"
     if (p / "tune.json").is_file():
         return "tuning"
-    if (p / "metrics.json").is_file() and (p / "timeseries.npz").is_file():
+    if (p / "metrics.json").is_file() and has_timeseries(p):
         return "run"
     raise ArgumentError(
         "DIR",
-        f"{str(p)!r} holds none of comparison.json, summary.json, tune.json or metrics.json + timeseries.npz: "
+        f"{str(p)!r} holds none of comparison.json, summary.json, tune.json or metrics.json + timeseries.parquet: "
         "it is not a directory of anic run, compare, montecarlo or tune",
     )
 
@@ -93,8 +100,24 @@ def _cell(key: str, value: Any, unit: str = "") -> str:
     return f'<td class="value" data-key="{_e(key)}" data-value="{_num(value)}">{_e(fmt(value, 4, unit))}</td>'
 
 
+def _page_png(path: Path) -> bytes:
+    """The PNG of ``path`` as a page embeds it: a :data:`PAGE_COLOURS`-colour palette image (line plots on
+    white lose nothing visible; the run's own figure file is untouched), or the file itself if that is smaller."""
+    from PIL import Image  # the figures' library (matplotlib's dependency): only when a page is drawn
+
+    raw = path.read_bytes()
+    try:
+        with Image.open(path) as im:
+            q = im.convert("RGB").quantize(colors=PAGE_COLOURS, method=Image.Quantize.MEDIANCUT)
+        buf = io.BytesIO()
+        q.save(buf, "PNG", optimize=True)
+    except (OSError, ValueError):
+        return raw
+    return buf.getvalue() if len(buf.getvalue()) < len(raw) else raw
+
+
 def _img(path: Path, caption: str | None = None) -> str:
-    data = base64.b64encode(path.read_bytes()).decode("ascii")
+    data = base64.b64encode(_page_png(path)).decode("ascii")
     cap = caption or path.stem.replace("_", " ")
     return f'<figure><img alt="{_e(cap)}" src="data:image/png;base64,{data}"><figcaption>{_e(cap)}</figcaption></figure>'
 
@@ -235,24 +258,26 @@ def _status(m: dict) -> str:
 
 def _run_traces(path: Path, name: str = "") -> dict[str, list[dict]]:
     """Traces of a run directory's signals (every k-th sample beyond MAX_POINTS): task error, normal force, voltages."""
-    with np.load(path / "timeseries.npz") as z:
-        t = z["t"]
-        ok = np.flatnonzero(np.isfinite(z["u"]).all(axis=1))
-        end = int(ok[-1]) + 2 if len(ok) else 1  # a diverged run: cut at the divergence (its samples after it are NaN)
-        t = t[:end]
-        k = _stride(len(t))
-        sl = slice(0, end, k)
-        t = t[sl]
-        err = np.linalg.norm(z["X_r"][sl] - z["X"][sl], axis=1)
-        F, Fd, u = z["F_e"][sl, 0], z["F_d"][sl, 0], z["u"][sl]
+    z = load_signals(path, ["t", "u", "X_r", "X", "F_e", "F_d"])
+    t = z["t"]
+    ok = np.flatnonzero(np.isfinite(z["u"]).all(axis=1))
+    end = int(ok[-1]) + 2 if len(ok) else 1  # a diverged run: cut at the divergence (its samples after it are NaN)
+    t = t[:end]
+    k = _stride(len(t))
+    sl = slice(0, end, k)
+    t = t[sl]
+    err = np.linalg.norm(z["X_r"][sl] - z["X"][sl], axis=1)
+    F, Fd, u = z["F_e"][sl, 0], z["F_d"][sl, 0], z["u"][sl]
     pre = f"{name}: " if name else ""
-    fin = lambda a: [None if not np.isfinite(x) else float(x) for x in a]
-    tt = [float(x) for x in t]
+    # y as float32 (Plotly writes typed arrays in base64: 5.3 characters a sample, NaN a gap), x as x0 + i dx
+    fin = lambda a: np.asarray(a, np.float32)  # noqa: E731
+    dx = float(t[1] - t[0]) if len(t) > 1 else 1.0
+    tt = dict(x0=float(t[0]) if len(t) else 0.0, dx=dx)
     return {
-        "error": [dict(x=tt, y=fin(np.maximum(err, 1e-12)), name=f"{pre}|X_r − X|")],
-        "force": [dict(x=tt, y=fin(F), name=f"{pre}F_e,n")]
-        + ([] if name else [dict(x=tt, y=fin(Fd), name="F_d,n", line=dict(dash="dash"))]),
-        "voltage": [dict(x=tt, y=fin(u[:, j]), name=f"{pre}u_{j + 1}") for j in range(u.shape[1])],
+        "error": [dict(**tt, y=fin(np.maximum(err, 1e-12)), name=f"{pre}|X_r − X|")],
+        "force": [dict(**tt, y=fin(F), name=f"{pre}F_e,n")]
+        + ([] if name else [dict(**tt, y=fin(Fd), name="F_d,n", line=dict(dash="dash"))]),
+        "voltage": [dict(**tt, y=fin(u[:, j]), name=f"{pre}u_{j + 1}") for j in range(u.shape[1])],
         "stride": [dict(k=k)],
     }
 
@@ -262,7 +287,7 @@ def _run_page(path: Path) -> str:
     cfg = _flatten(_config(path / "config.toml"))
     tr = _run_traces(path)
     k = tr["stride"][0]["k"]
-    note = f"every {k}th sample of timeseries.npz" if k > 1 else "every sample of timeseries.npz"
+    note = f"every {k}th sample of the time series" if k > 1 else "every sample of the time series"
     plots = _Plots()
     plots.add("Task-space position error", tr["error"], "t (s)", "|X_r − X| (m)", log_y=True, note=note)
     plots.add("Contact force along the wall's normal", tr["force"], "t (s)", "F (N)", note=note)
@@ -297,13 +322,13 @@ def _compare_page(path: Path) -> str:
             if m.get("diverged")
             else (" <span class='bad'>not regulating</span>" if m.get("not_regulating") else "")
         )
-        link = f"<a href='{_e(n)}/report.html'>{_e(n)}</a>" if (path / n / "timeseries.npz").is_file() else _e(n)
+        link = f"<a href='{_e(n)}/report.html'>{_e(n)}</a>" if has_timeseries(path / n) else _e(n)
         rows.append(
             f"<tr><th>{link}{flag}</th>" + "".join(_cell(f"{n}.{k}", m.get(k), METRICS.get(k, ("",))[0]) for k in COMPARE_KEYS) + "</tr>"
         )
     table = f"<table class='metrics'><tr><th>entry</th>{head}</tr>{''.join(rows)}</table>"
     plots = _Plots()
-    runs = [n for n in names if (path / n / "timeseries.npz").is_file()]
+    runs = [n for n in names if has_timeseries(path / n)]
     if runs:
         trs = {n: _run_traces(path / n, n) for n in runs}
         k = trs[runs[0]]["stride"][0]["k"]
@@ -347,7 +372,12 @@ def _set_args(over: dict[str, Any]) -> str:
     return " ".join(parts)
 
 
-def _study_page(path: Path) -> str:
+def _rel(rel: str, name: str) -> str:
+    """``name`` in the study's directory, as a path relative to the page's (POSIX separators, shell-quoted if needed)."""
+    return shlex.quote(name if rel in ("", ".") else f"{Path(rel).as_posix()}/{name}")
+
+
+def _study_page(path: Path, rel: str = ".") -> str:
     s = json.loads((path / "summary.json").read_text())
     succ = s["success"]
     lo, hi = succ["wilson95"]
@@ -390,7 +420,8 @@ def _study_page(path: Path) -> str:
     wt = "<table class='metrics' id='worst'><tr><th>run</th><th>status</th><th>position RMS</th><th>force RMS</th><th>rerun it</th></tr>"
     overrides = _drawn(path, [r["run"] for r in worst]) if worst else []
     for r, over in zip(worst, overrides):
-        cmd = f"anic run {path / 'config.toml'} {_set_args(over)} --out {path / ('run_' + str(r['run']))}"
+        # relative to the page's directory (``rel``: the study's directory from there), so it holds once the page is sent
+        cmd = f"anic run {_rel(rel, 'config.toml')} {_set_args(over)} --out {_rel(rel, 'run_' + str(r['run']))}"
         i = r["run"]
         wt += (
             f"<tr><th>{i}</th><td>{_e(r['status'])}</td>{_cell(f'run{i}.pos', r['rms_pos_err_free_m'], 'm')}"
@@ -413,7 +444,10 @@ def _study_page(path: Path) -> str:
                 "share of runs ≤ x",
             )
     body = head + "<h2>Metrics over the runs (status ok)</h2>" + mt + f"<h2>The {len(worst)} worst runs</h2>" + wt
-    body += "<p class='meta'>Each command reruns that draw alone (its sampled values as --set keys on the study's config.toml).</p>"
+    body += (
+        "<p class='meta'>Each command reruns that draw alone (its sampled values as --set keys on the study's config.toml), "
+        "run from the directory this page is in (paths relative to it).</p>"
+    )
     body += plots.html("ECDFs") + _figures(path / "figures") + _pre("Resolved base scenario", path / "config.toml")
     d = s.get("definition", {})
     meta = [("runs", s["runs"]), ("seed", d.get("seed")), ("anic", s.get("anic_version"))]
@@ -490,8 +524,9 @@ def write_report(path: str | Path, out: str | Path | None = None) -> Path:
     kind = kind_of(p)
     if kind == "compare":
         for n in json.loads((p / "comparison.json").read_text()):
-            if (p / n / "timeseries.npz").is_file():
+            if has_timeseries(p / n):
                 write_report(p / n)
     target = Path(out) if out is not None else p / "report.html"
-    target.write_text(_PAGES[kind](p), encoding="utf-8")
+    page = _study_page(p, os.path.relpath(p.resolve(), target.resolve().parent)) if kind == "study" else _PAGES[kind](p)
+    target.write_text(page, encoding="utf-8")
     return target

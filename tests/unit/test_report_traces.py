@@ -4,6 +4,7 @@ stated stride (anic.report; the pages themselves are tested in a browser, tests/
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from anic import report
 
@@ -21,15 +22,17 @@ def _run_dir(tmp_path, n, diverge_at=None):
 
 def test_a_diverged_runs_traces_end_at_the_divergence(tmp_path):
     tr = report._run_traces(_run_dir(tmp_path, 1000, diverge_at=67))
-    x = tr["voltage"][0]["x"]
-    assert max(x) <= 0.068 and len(x) <= 68  # not 1 s of NaN after 0.067 s
-    assert all(v is not None for v in tr["voltage"][0]["y"][:67])
+    v = tr["voltage"][0]
+    y = v["y"]
+    assert v["x0"] + v["dx"] * (len(y) - 1) <= 0.068 and len(y) <= 68  # not 1 s of NaN after 0.067 s
+    assert np.isfinite(y[:67]).all()
 
 
 def test_long_signals_are_thinned_to_the_stated_stride(tmp_path):
     tr = report._run_traces(_run_dir(tmp_path, 50_000))
     k = tr["stride"][0]["k"]
-    assert k == 5 and len(tr["force"][0]["x"]) == 10_000 <= report.MAX_POINTS
+    f = tr["force"][0]
+    assert k == 10 and len(f["y"]) == 5_000 <= report.MAX_POINTS and f["dx"] == pytest.approx(0.01) and f["x0"] == 0.0
 
 
 def test_a_runs_animation_is_embedded(tmp_path):

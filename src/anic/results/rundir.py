@@ -1,9 +1,16 @@
 """A finished run (:class:`RunResult`) and its run directory: writing and reading it.
 
 A run directory holds ``metrics.json``, ``config.toml`` (the full resolved scenario and
-the package version), ``timeseries.csv`` (one column per signal component, units in
-``signals.json``), ``timeseries.npz`` (the same arrays, plus the network weights) and
-``figures/``.
+the package version), ``timeseries.parquet`` (the recorded signals, once: one column per signal
+component, units in ``signals.json`` and in the file's metadata), ``weights.npz`` (the network
+weights every ``weights_every`` samples), ``figures/``, and ``timeseries.csv`` (the same columns as
+text) only when asked for (``write(..., csv=True)``, ``anic run --csv``).
+
+The time series is stored columnar and compressed (Parquet: zstd over byte-stream-split floats, readable
+by pandas, polars, DuckDB or pyarrow without anic), its samples as float32 (7 significant digits: 0.06 µm on
+a 1 m position, 1e-7 of a voltage's peak; ``t`` in float64): the metrics are computed from the float64
+signals before they are written. docs/performance.md gives the sizes and why. A directory of anic <= 0.9
+(``timeseries.npz``) is still read.
 """
 
 from __future__ import annotations
@@ -16,6 +23,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
 
 from .._version import __version__
 from ..engine import Model, signal_table, task_axis_names, task_signals
@@ -23,7 +32,11 @@ from ..metrics import METRICS
 from ..scenario.resolve import to_toml
 from ..scenario.schema import variant_name
 
-__all__ = ["RunResult", "columns", "read", "write"]
+__all__ = ["RunResult", "columns", "has_timeseries", "load_signals", "read", "write"]
+
+TIMESERIES = "timeseries.parquet"
+WEIGHTS = "weights.npz"
+_OLD = "timeseries.npz"  # anic <= 0.9: signals and weights in one npz
 
 
 @dataclass
@@ -76,9 +89,11 @@ def write(
     case: str | None = None,
     log: Callable[[str], None] | None = None,
     animation: str | Path | None = None,
+    csv: bool = False,
 ) -> Path:
     """Write ``result`` into the run directory ``out`` (created); returns its path. With
-    ``animation`` (a .gif or .mp4 path), also an animation of the run there (:func:`anic.scenario.animate.animate`)."""
+    ``animation`` (a .gif or .mp4 path), also an animation of the run there (:func:`anic.scenario.animate.animate`);
+    with ``csv``, also ``timeseries.csv`` (the Parquet file's columns as text, 10 significant digits)."""
     say = log or (lambda s: None)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -88,11 +103,16 @@ def write(
         json.dumps({k: {"unit": u, "description": d} for k, (u, d) in METRICS.items()}, indent=2) + "\n"
     )
     (out / "config.toml").write_text(to_toml(result.config, version=__version__))
-    names, table, meta = columns(result.signals, signal_table(result.model), task_signals(result.model))
-    np.savetxt(out / "timeseries.csv", table, delimiter=",", header=",".join(names), comments="", fmt="%.10g")
+    table_ = signal_table(result.model)
+    names, table, meta = columns(result.signals, table_, task_signals(result.model))
+    if csv:
+        np.savetxt(out / "timeseries.csv", table, delimiter=",", header=",".join(names), comments="", fmt="%.10g")
     (out / "signals.json").write_text(json.dumps(meta, indent=2) + "\n")
-    arrays: dict[str, Any] = {**result.signals, **{f"weights_{k}": v for k, v in result.weights.items()}}
-    np.savez_compressed(out / "timeseries.npz", **arrays)
+    _write_parquet(out / TIMESERIES, result.signals, table_, names, table, meta)
+    w: dict[str, Any] = {k: np.asarray(v, np.float64 if k == "t" else np.float32) for k, v in result.weights.items()}
+    np.savez_compressed(out / WEIGHTS, **w)
+    for old in (_OLD, "timeseries.csv") if not csv else (_OLD,):  # a rerun into the same directory leaves no stale copy
+        (out / old).unlink(missing_ok=True)
     if figures:  # matplotlib only when figures are drawn (0.3 s of import)
         from .figures import make_figures
 
@@ -106,12 +126,61 @@ def write(
     return out
 
 
+def _write_parquet(path: Path, sig: dict, table_: dict, names: list[str], table: np.ndarray, meta: dict) -> None:
+    """The signals' columns (``columns``) as one Parquet table: float32 but ``t`` (float64), zstd over
+    byte-stream-split values; the metadata maps each signal to its columns (:func:`load_signals`)."""
+    groups: dict[str, list[str]] = {}
+    i = 0
+    for name in table_:  # columns() lays them out in this order, one column or one per component
+        a = np.asarray(sig[name])
+        k = 1 if a.ndim == 1 else a.shape[1]
+        groups[name], i = names[i : i + k], i + k
+    cols = {c: pa.array(table[:, j].astype(np.float64 if c == "t" else np.float32)) for j, c in enumerate(names)}
+    schema_meta = {b"anic": json.dumps({"anic_version": __version__, "signals": groups, "units": meta}).encode()}
+    tab = pa.table(cols).replace_schema_metadata(schema_meta)
+    pq.write_table(
+        tab,
+        path,
+        compression="zstd",
+        use_dictionary=False,
+        column_encoding={c: "BYTE_STREAM_SPLIT" for c in names},
+    )
+
+
+def has_timeseries(path: str | Path) -> bool:
+    """Whether ``path`` holds a run's time series (this version's or anic <= 0.9's)."""
+    p = Path(path)
+    return (p / TIMESERIES).is_file() or (p / _OLD).is_file()
+
+
+def load_signals(path: str | Path, names: list[str] | None = None) -> dict[str, np.ndarray]:
+    """The recorded signals of the run directory ``path`` (all, or ``names``), as float64 arrays of their
+    recorded shapes (samples, or samples x components)."""
+    p = Path(path)
+    if not (p / TIMESERIES).is_file() and (p / _OLD).is_file():
+        with np.load(p / _OLD) as z:
+            return {k: z[k] for k in z.files if not k.startswith("weights_") and (names is None or k in names)}
+    pf = pq.ParquetFile(p / TIMESERIES)
+    groups = json.loads(pf.schema_arrow.metadata[b"anic"])["signals"]
+    want = list(groups) if names is None else [n for n in names if n in groups]
+    tab = pf.read(columns=[c for n in want for c in groups[n]])
+    out = {}
+    for n in want:
+        cols = [tab.column(c).to_numpy().astype(np.float64) for c in groups[n]]
+        out[n] = cols[0] if groups[n] == [n] else np.column_stack(cols)
+    return out
+
+
 def read(path: str | Path) -> dict[str, Any]:
     """Read a run directory back: ``{"metrics", "config", "signals", "weights"}``."""
     path = Path(path)
-    data = np.load(path / "timeseries.npz")
-    signals = {k: data[k] for k in data.files if not k.startswith("weights_")}
-    weights = {k[len("weights_") :]: data[k] for k in data.files if k.startswith("weights_")}
+    signals = load_signals(path)
+    if (path / WEIGHTS).is_file():
+        with np.load(path / WEIGHTS) as w:
+            weights = {k: w[k].astype(np.float64) for k in w.files}
+    else:
+        with np.load(path / _OLD) as z:
+            weights = {k[len("weights_") :]: z[k] for k in z.files if k.startswith("weights_")}
     return {
         "metrics": json.loads((path / "metrics.json").read_text()),
         "config": tomllib.loads((path / "config.toml").read_text()),
