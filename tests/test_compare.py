@@ -113,6 +113,7 @@ def test_cli_compare_writes_table_figures_and_run_dirs(tmp_path, capsys):
     assert rc == 0
     md = (out / "comparison.md").read_text()
     assert "| anic |" in md and "| anic_no_robust |" in md
+    assert "| rms_pos_err_free_m [m] |" in md and "rms_force_err_contact_N [N]" in md and "| diverged |" in md  # units (issue 31)
     rows = (out / "comparison.csv").read_text().splitlines()
     assert rows[0].startswith("entry,") and len(rows) == 3
     for f in ("overlay_task_error.png", "overlay_contact_force.png", "overlay_voltage.png", "overlay_observer_error.png"):

@@ -137,3 +137,16 @@ def test_a_diverged_run_is_drawn_up_to_its_divergence():
 
     sc = Scene(sig, cfg)
     assert sc.t[-1] < 0.09 and sc.n_frames >= 1 and np.all(np.isfinite(sc.points))
+
+
+def test_the_figures_of_a_toml_scenario_are_titled_by_its_file(tmp_path, monkeypatch, capsys):
+    """issue 31: `anic run my_arm.toml` titles its figures "my_arm", not "scenario"."""
+    from anic.cli import main
+    from anic.results import figures
+
+    seen = {}
+    monkeypatch.setattr(figures, "make_figures", lambda *a, **k: seen.update(k) or [])
+    path = tmp_path / "my_arm.toml"
+    path.write_text('base = "case1"\n[simulation]\nduration = 2.0\n')
+    assert main(["run", str(path), "--out", str(tmp_path / "o")]) in (0, 4)
+    assert seen["case"] == "my_arm"

@@ -281,6 +281,8 @@ def test_figures_of_a_spatial_arm_have_a_panel_per_axis_and_a_3d_path():
         assert "t1" in titles[1]  # the table's normal is -z: the axes are the wall frame's n, t1, t2
         ws = by_name["workspace"].axes[0]
         assert ws.name == "3d"
+        spans = [np.ptp(getattr(ws, f"get_{a}lim")()) for a in "xyz"]  # equal axes (issue 31)
+        assert max(spans) == pytest.approx(min(spans), rel=1e-9) and np.allclose(ws.get_box_aspect(), ws.get_box_aspect()[0])
         X = np.asarray(r.signals["X"]) @ np.asarray(anic.build(cfg).reference.frame)  # back to task coordinates
         xs, ys, zs = ws.lines[1].get_data_3d()
         np.testing.assert_allclose(xs[0], X[0, 0], atol=1e-12)

@@ -110,7 +110,7 @@ def cmd_run(a) -> int:
         except ValueError as e:
             raise ArgumentError("--animate", str(e)) from None
     res = run(config=cfg, log=_log)
-    write(res, out, figures=not a.no_figures, case=_case_of(a.scenario), log=_log, animation=animation, csv=a.csv)
+    write(res, out, figures=not a.no_figures, case=_case_of(a.scenario), log=_log, animation=animation, csv=a.csv, name=name)
     _report(a, out)
     m = res.metrics
     keys = [

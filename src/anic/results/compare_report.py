@@ -31,6 +31,12 @@ def _fmt(v):
     return fmt(v, 4, sci_below=0.0, sci_above=float("inf"), none="")
 
 
+def _with_unit(key: str) -> str:
+    """A column head of comparison.md: the metric and its unit (docs/metrics.md), e.g. ``rms_pos_err_free_m [m]``."""
+    unit = METRICS.get(key, ("-",))[0]
+    return key if unit in ("-", "") else f"{key} [{unit}]"
+
+
 def tables(
     results: Mapping[str, RunResult], docs: Mapping[str, str], source: str = "", skipped: Mapping[str, str] | None = None
 ) -> dict[str, str]:
@@ -57,7 +63,7 @@ def tables(
         "",
         "All entries: same plant, disturbances and reference; metrics of docs/metrics.md (full set in comparison.csv).",
         "",
-        "| entry | " + " | ".join(cols) + " |",
+        "| entry | " + " | ".join(_with_unit(k) for k in cols) + " |",
         "|---|" + "---|" * len(cols),
     ]
     for name, r in results.items():

@@ -388,6 +388,7 @@ def _fig_workspace_3d(sig, ctx):
     ax.plot(*Xr.T, color=_C_DES, lw=1.6, label="desired $X_r$")
     ax.plot(*X.T, color=_C_ACT, lw=0.9, label="actual $X$")
     ok = np.isfinite(X).all(axis=1)
+    pts = [Xr[np.isfinite(Xr).all(axis=1)], X[ok]]
     if ok.any():
         ax.plot(*X[np.argmax(ok)], "o", color=_C_ACT, ms=4, label="start")
     if ctx["x_e"] is not None and ok.any():
@@ -399,9 +400,14 @@ def _fig_workspace_3d(sig, ctx):
         a, b = np.meshgrid(np.linspace(-r, r, 2), np.linspace(-r, r, 2))
         W = c[None, None, :] + a[..., None] * u + b[..., None] * v
         ax.plot_surface(W[..., 0], W[..., 1], W[..., 2], color="0.6", alpha=0.25)
+        pts.append(W.reshape(-1, 3))
         ax.plot([], [], color="0.6", lw=6, alpha=0.4, label=f"wall $n \\cdot X = x_e$ = {ctx['x_e']:g} m")
-    for name in "xyz":
+    P = np.concatenate(pts) if any(len(p) for p in pts) else np.zeros((1, 3))
+    mid, half = (P.max(axis=0) + P.min(axis=0)) / 2, max(float(np.max(P.max(axis=0) - P.min(axis=0))) / 2, 1e-3)
+    for j, name in enumerate("xyz"):  # equal axes: a metre is as long along x, y and z (a circle looks round)
+        getattr(ax, f"set_{name}lim")(mid[j] - half, mid[j] + half)
         getattr(ax, f"set_{name}label")(f"{name} (m)")
+    ax.set_box_aspect((1.0, 1.0, 1.0))
     ax.legend(loc="best", fontsize=8)
     ax.set_title("position tracking of the end-effector (task coordinates)", fontsize=10)
     return fig, "workspace path"

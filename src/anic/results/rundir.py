@@ -90,10 +90,12 @@ def write(
     log: Callable[[str], None] | None = None,
     animation: str | Path | None = None,
     csv: bool = False,
+    name: str | None = None,
 ) -> Path:
     """Write ``result`` into the run directory ``out`` (created); returns its path. With
     ``animation`` (a .gif or .mp4 path), also an animation of the run there (:func:`anic.scenario.animate.animate`);
-    with ``csv``, also ``timeseries.csv`` (the Parquet file's columns as text, 10 significant digits)."""
+    with ``csv``, also ``timeseries.csv`` (the Parquet file's columns as text, 10 significant digits).
+    The figures are titled ``case`` (a preset's name), else ``name`` (a TOML file's stem), else "scenario"."""
     say = log or (lambda s: None)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -117,7 +119,9 @@ def write(
         from .figures import make_figures
 
         first = {"case1": 1, "case2": 8, "case3": 15}.get(case or "", 1)
-        paths = make_figures(result.signals, result.weights, result.config, out / "figures", case=case or "scenario", first_figure=first)
+        paths = make_figures(
+            result.signals, result.weights, result.config, out / "figures", case=case or name or "scenario", first_figure=first
+        )
         say(f"wrote {len(paths)} figures to {out / 'figures'}")
     if animation is not None:  # matplotlib only when an animation is drawn
         from .animate import animate
