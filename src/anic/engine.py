@@ -356,18 +356,15 @@ def _run_metrics(m: Model):
     loop, not for all samples before it). Returns a dict of scalar metrics."""
     carry0 = _carry0(m)
     n = m.q0.shape[0]
-    d = 0  # the task's coordinates (its records' width, not n: a redundant arm has d < n), set while tracing
 
     def body(carry, _):
-        nonlocal d
         (k, x, div, t_div), acc = carry
         x2, keep, t_div, rec, valid = _advance(m, k, x, div, t_div, None)
-        d = rec["X"].shape[0]
         acc = met.online_update(acc, rec, k * m.dt, valid, m.actuator.voltage_limit if m.actuator.limit_voltage else 0.0)
         return ((k + 1, x2, keep, t_div), acc), None
 
     (carry, acc), _ = jax.lax.scan(body, (carry0, met.online_init(n)), None, length=m.n_steps)
-    out = met.online_finalize(acc, m.dt, d)
+    out = met.online_finalize(acc, m.dt, m.reference.X0.shape[0])  # the task's d (not n: d < n on a redundant arm)
     out["diverged"], out["diverged_at_s"] = carry[2], carry[3]
     return out
 
