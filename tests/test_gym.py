@@ -258,7 +258,9 @@ def test_a_misspelt_argument_is_named_with_the_nearest():
         gymnasium.make("anic/Contact-v0", scenario="case1", randomise=True)
     assert "`randomise`" in str(e.value)
     with pytest.raises(anic.ArgumentError, match="did you mean 'simulation.duration'"):
-        ContactEnv("case1", **{"simulation.duraton": 1.0})
+        ContactEnv("case1", duration=1.0)  # an undotted scenario key's name: the dotted key is named
+    with pytest.raises(anic.ConfigError, match="did you mean `simulation.duration`"):
+        ContactEnv("case1", **{"simulation.duraton": 1.0})  # a dotted key: the scenario's own check
     with pytest.raises(anic.ArgumentError, match="did you mean 'residual_bound'"):
         ContactVectorEnv(2, "case1", residual_bond=5.0)
 

@@ -119,11 +119,14 @@ def task_of(cfg: dict, reward_scale: float = 1.0) -> core.Task:
 
 def scenario_of(scenario: str | Path | dict, overrides: dict | None, keys: dict, variant: str | None) -> dict:
     """The resolved scenario of the environment's arguments (``overrides`` and dotted keyword keys together).
-    A keyword that is neither an argument of the environment nor a scenario key is an
-    :class:`anic.ArgumentError` naming the nearest of both (``randomise`` -> ``randomize``)."""
+    An undotted keyword (not an argument of the environment, and no scenario key is undotted) is an
+    :class:`anic.ArgumentError` naming the nearest argument or scenario key (``randomise`` -> ``randomize``);
+    a dotted one that is no scenario key is :func:`resolve`'s one-line error, with its own suggestion."""
     for k in keys:
-        if k not in SCHEMA:
-            near = difflib.get_close_matches(k, [*ENV_ARGUMENTS, *SCHEMA], n=1, cutoff=0.7)
+        if "." not in k:  # every scenario key is dotted: an undotted keyword is a (misspelt) argument; dotted ones resolve() checks
+            tails = {key.rpartition(".")[2]: key for key in SCHEMA}  # `duration` -> `simulation.duration`
+            near = difflib.get_close_matches(k, [*ENV_ARGUMENTS, *tails], n=1, cutoff=0.7)
+            near = [tails.get(x, x) if x not in ENV_ARGUMENTS else x for x in near]
             raise ArgumentError(
                 k,
                 "is neither an argument of the environment nor a scenario key"
