@@ -391,7 +391,7 @@ def _run_metrics(m: Model):
         return (LoopCarry(loop.k + 1, x2, keep, t_div), acc), None
 
     (loop, acc), _ = jax.lax.scan(body, (carry0, met.online_init(n)), None, length=m.n_steps)
-    out = met.online_finalize(acc, m.dt, pose=met.position_axes(n) < n, spatial=met.position_axes(n) >= 3)
+    out = met.online_finalize(acc, m.dt, m.reference.X0.shape[0])  # the task's d (not n: d < n on a redundant arm)
     out["diverged"], out["diverged_at_s"] = loop.diverged, loop.t_div
     return out
 
