@@ -8,6 +8,7 @@ claim itself: every arm's first 50 s run with nothing but its model, within 10 m
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -19,7 +20,7 @@ from _user_arm import keys as user_keys  # noqa: E402
 from _user_arm import place  # noqa: E402
 from anic.errors import ConfigError  # noqa: E402
 from anic.scenario import design as D  # noqa: E402
-from anic.scenario.resolve import ARM_GAINS, load_scenario, resolve, to_toml  # noqa: E402
+from anic.scenario.resolve import arm_gains, load_scenario, resolve, to_toml  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -37,7 +38,7 @@ def user(tmp_path_factory):
 
 def _bare(preset):
     """A preset's arm with none of its gains: what a user writing that arm from scratch has."""
-    return {k: v for k, v in load_scenario(preset).items() if k not in ARM_GAINS}
+    return {k: v for k, v in load_scenario(preset).items() if k not in arm_gains()}
 
 
 def test_a_new_arm_gets_every_gain_from_its_model_not_from_its_base(user):
@@ -46,7 +47,8 @@ def test_a_new_arm_gets_every_gain_from_its_model_not_from_its_base(user):
     assert cfg["controller.designed"] == list(D.DESIGNED)
     puma = resolve("puma3")
     assert cfg["controller.K_c1"] != puma["controller.K_c1"] and cfg["controller.K_c2"] != puma["controller.K_c2"]
-    assert cfg["controller.force_gain"] == puma["controller.force_gain"]  # not a designed key: inherited as written
+    # nor the PUMA's hand-tuned force gain (a gain of the ANIC's contact law, written for the PUMA's friction)
+    assert puma["controller.force_gain"] == 6.0 and cfg["controller.force_gain"] == anic.SCHEMA["controller.force_gain"].default
     # the rules, from the model the controller is told
     dt, L, R = cfg["simulation.dt"], np.array(cfg["plant.nominal.L"]), np.array(cfg["plant.nominal.R"])
     m = D.apparent_masses(cfg)
@@ -86,7 +88,7 @@ def test_the_apparent_mass_is_what_the_arm_answers_a_push_with(user):
 def test_what_0_7_ran_on_this_arm_diverges_and_the_design_does_not(user):
     """0.7 gave this arm its base's gains, puma3's hand design: it diverges within 0.1 s (the issue's
     first run diverged at 0.09 s). The design's first 0.5 s run does not (and stays below 100 V)."""
-    puma = {k: v for k, v in load_scenario("puma3").items() if k in ARM_GAINS}
+    puma = {k: v for k, v in load_scenario("puma3").items() if k in arm_gains()}
     m = anic.run(user, {"simulation.duration": 0.5, **puma}).metrics
     assert m["diverged"] and m["diverged_at_s"] < 0.1
     r = anic.run(user, {"simulation.duration": 0.5})
@@ -128,6 +130,19 @@ def test_written_keys_win_and_a_base_of_the_same_arm_keeps_its_gains(user, tmp_p
     same.write_text('base = "puma3"\n[force]\nF_d = 15.0\n')
     kept = resolve(same)
     assert kept["controller.design"] == "manual" and kept["controller.K_c1"] == resolve("puma3")["controller.K_c1"]
+    assert kept["controller.force_gain"] == 6.0
+
+
+def test_a_urdf_arm_without_a_base_is_told_what_to_give(tmp_path):
+    """A URDF scenario of 3 joints that writes no motors stops on the first per-joint default (the paper's two
+    motors) with a line that says so and what to do."""
+    urdf = Path(anic.__file__).parent / "world" / "robots" / "data" / "puma560_3.urdf"
+    f = tmp_path / "bare.toml"
+    f.write_text(f'[robot]\nurdf = "{urdf}"\nend_effector = "tool0"\n')
+    with pytest.raises(ConfigError) as e:
+        resolve(f)
+    msg = str(e.value)
+    assert "must have 3 numbers" in msg and "two-link arm" in msg and "base = " in msg and "\n" not in msg
 
 
 def test_the_papers_arm_keeps_table1_unless_asked():

@@ -24,7 +24,7 @@ from .arm import TWO_LINK, is_pose, joint_count, robot_chain, task_dim
 from .blocks import environment
 from .design import DESIGNED, design
 from .parts import read_csv
-from .registry import CONTROLLERS, OBSERVERS
+from .registry import CONTROLLERS, FORCE_LAWS, OBSERVERS
 from .schema import FIXES, PATH_KEYS, PRESETS, SCHEMA, TWO_LINK_KEYS, Each, coerce, expand, unknown
 from .specs import parse_dimension, parse_spec, parse_weights
 from .validate import check_scenario
@@ -34,6 +34,7 @@ __all__ = [
     "TABLE1_OBSERVER",
     "VARIANTS",
     "apply_overrides",
+    "arm_gains",
     "load_scenario",
     "parse_override",
     "resolve",
@@ -189,8 +190,13 @@ def _arm_id(urdf: Any) -> str:
     return str(Path(urdf).resolve()) if isinstance(urdf, str) and urdf else ""
 
 
-#: gains belong to the arm they were written for: a base's are not inherited by a scenario of another arm
-ARM_GAINS = (*DESIGNED, "controller.design")
+def arm_gains() -> tuple[str, ...]:
+    """The keys that belong to the arm they were written for, which a base's scenario of another arm does not
+    pass on: the designed ones (:data:`~anic.scenario.design.DESIGNED`), ``controller.design``, and every gain the
+    ANIC and its contact laws declare (a hand-tuned ``controller.force_gain`` is as much the arm's as K_c1; the
+    choice of law is not a gain)."""
+    own = [*CONTROLLERS["anic"].fields, *(k for _, e in FORCE_LAWS.items() for k in e.fields)]
+    return (*DESIGNED, "controller.design", *(k for k in own if k not in DESIGNED and k != "controller.force_law"))
 
 
 def resolve(source: str | Path | None = "case1", overrides: dict[str, Any] | None = None, variant: str | None = None) -> dict[str, Any]:
@@ -204,7 +210,8 @@ def resolve(source: str | Path | None = "case1", overrides: dict[str, Any] | Non
     origin: dict[str, str] = {}
     given = load_scenario(source, origin=origin) if source is not None else {}
     arm = _arm_id((overrides or {}).get("robot.urdf", given.get("robot.urdf", "")))
-    given = {k: v for k, v in given.items() if k not in ARM_GAINS or origin.get(k, arm) == arm}  # written for another arm
+    gains = arm_gains()
+    given = {k: v for k, v in given.items() if k not in gains or origin.get(k, arm) == arm}  # written for another arm
     cfg = apply_overrides(cfg, given, each=False)
     if variant is not None:
         cfg = apply_overrides(cfg, variant_overrides(variant), each=False)
@@ -270,7 +277,13 @@ def _check_sizes_per_joint(cfg: dict[str, Any]) -> None:
     for key, f in SCHEMA.items():
         count, per = (d, "task coordinate") if f.per_axis else (n, "joint")
         if f.per_joint and len(cfg[key]) != count and _PATH_OF.get(key, cfg["reference.path"]) == cfg["reference.path"]:
-            raise ConfigError(key, f"must have {count} numbers, one per {per} of {arm}, got {len(cfg[key])}: {cfg[key]!r}")
+            hint = (
+                f" (the schema's default, sized for the paper's two-link arm: write {count} numbers in the scenario, "
+                f"or start it from a preset of a {n}-joint arm with `base = ...`, `anic presets`)"
+                if cfg[key] == f.default
+                else ""
+            )
+            raise ConfigError(key, f"must have {count} numbers, one per {per} of {arm}, got {len(cfg[key])}: {cfg[key]!r}{hint}")
     for key in ("controller.q_rest", "controller.K_null"):  # a redundant arm's posture (D30): n numbers, or empty (the default)
         if cfg[key] and len(cfg[key]) != n:
             raise ConfigError(key, f"must have {n} numbers, one per joint of {arm}, or be empty, got {len(cfg[key])}: {cfg[key]!r}")
