@@ -17,6 +17,7 @@ from importlib.metadata import version
 from pathlib import Path
 
 import anic
+from anic.scenario.design import DESIGNED
 from anic.scenario.resolve import arm_gains, load_scenario
 
 HERE = Path(__file__).parent
@@ -39,7 +40,9 @@ def _auto(arm, tmp):
         flat = {**load_scenario("puma3"), **_user_arm.place(_user_arm.keys(Path(tmp) / "user_arm.urdf"))}
     else:
         flat = load_scenario(arm)
-    return {**{k: v for k, v in flat.items() if k not in arm_gains()}, "controller.design": "auto"}
+    # the design replaces the designed keys; the user's arm drops its base's other gains as resolve does (arm_gains)
+    drop = (*DESIGNED, "controller.design") if arm != "user" else arm_gains()
+    return {**{k: v for k, v in flat.items() if k not in drop}, "controller.design": "auto"}
 
 
 def main():
@@ -53,7 +56,7 @@ def main():
             rows.append([f"`{arm}` auto", *_cells(m), f"K_c1 = [{k1}], K_c2 ∈ {{{k2}}}, Λ = {cfg['controller.Lambda_free'][0]:g}"])
             print(rows[-1], flush=True)
             if arm == "user":  # what 0.7 ran: the gains of its base, puma3's hand design
-                puma = {k: v for k, v in load_scenario("puma3").items() if k in arm_gains()}
+                puma = {k: v for k, v in load_scenario("puma3").items() if k in (*DESIGNED, "controller.design")}
                 hand = anic.run(None, {**_auto(arm, tmp), **puma, "simulation.duration": 50.0}).metrics
                 rows.append(["`user` with puma3's hand gains (what 0.7 ran)", *_cells(hand), "its base's, written for another arm"])
             else:

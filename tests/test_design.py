@@ -20,7 +20,7 @@ from _user_arm import keys as user_keys  # noqa: E402
 from _user_arm import place  # noqa: E402
 from anic.errors import ConfigError  # noqa: E402
 from anic.scenario import design as D  # noqa: E402
-from anic.scenario.resolve import arm_gains, load_scenario, resolve, to_toml  # noqa: E402
+from anic.scenario.resolve import load_scenario, resolve, to_toml  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -36,9 +36,17 @@ def user(tmp_path_factory):
     return path
 
 
+#: what the design sets: a preset without these is its arm with the design in place of its hand gains
+DESIGNED_KEYS = (*D.DESIGNED, "controller.design")
+
+
 def _bare(preset):
-    """A preset's arm with none of its gains: what a user writing that arm from scratch has."""
-    return {k: v for k, v in load_scenario(preset).items() if k not in arm_gains()}
+    """A preset's arm with the design in place of its hand-designed gains. The gains the design does not
+    set stay as the preset writes them: the PUMA's force gain G = 6, tuned against its joint friction (with
+    the default G = 1.8 the PUMA's table sees 2.1 N RMS, over this test's 1.5 N: the design has no rule for
+    the force gain, a limit said in docs/own-arm.md). A scenario of *another* arm on such a base gets neither
+    (arm_gains(), test_a_new_arm_gets_every_gain_from_its_model_not_from_its_base)."""
+    return {k: v for k, v in load_scenario(preset).items() if k not in DESIGNED_KEYS}
 
 
 def test_a_new_arm_gets_every_gain_from_its_model_not_from_its_base(user):
@@ -88,7 +96,7 @@ def test_the_apparent_mass_is_what_the_arm_answers_a_push_with(user):
 def test_what_0_7_ran_on_this_arm_diverges_and_the_design_does_not(user):
     """0.7 gave this arm its base's gains, puma3's hand design: it diverges within 0.1 s (the issue's
     first run diverged at 0.09 s). The design's first 0.5 s run does not (and stays below 100 V)."""
-    puma = {k: v for k, v in load_scenario("puma3").items() if k in arm_gains()}
+    puma = {k: v for k, v in load_scenario("puma3").items() if k in DESIGNED_KEYS}
     m = anic.run(user, {"simulation.duration": 0.5, **puma}).metrics
     assert m["diverged"] and m["diverged_at_s"] < 0.1
     r = anic.run(user, {"simulation.duration": 0.5})
