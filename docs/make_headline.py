@@ -19,9 +19,6 @@ from anic.scenario.resolve import VARIANTS
 ROOT = Path(__file__).resolve().parents[1]
 BEGIN, END = "<!-- headline:begin -->", "<!-- headline:end -->"
 
-#: the 0.2.0 defaults, for the "before" column
-
-
 ROWS = [  # (metric, label, scale, unit, digits)
     ("rms_pos_err_free_m", "free-space position error RMS (t ≥ 2 s)", 1e3, "mm", 1),
     ("rms_force_err_contact_N", "force error RMS in contact (≥ 0.5 s after entry)", 1.0, "N", 2),
@@ -86,7 +83,9 @@ def table() -> str:
     figures("case1", runs[0][1])
     figures("case1_as_printed", runs[-1][1])
     div = [n for n, r in runs if r.metrics["diverged"]]
+    bad = [n for n, r in runs if not r.metrics["diverged"] and r.metrics["not_regulating"]]
     note = f"\nDiverged: {', '.join(div)}.\n" if div else ""
+    note += f"\nNot regulating (bounded, but flagged by the health rule of docs/metrics.md; exit status 4): {', '.join(bad)}.\n" if bad else ""
     return "\n".join(lines) + "\n" + note
 
 
