@@ -85,7 +85,9 @@ def table() -> str:
     div = [n for n, r in runs if r.metrics["diverged"]]
     bad = [n for n, r in runs if not r.metrics["diverged"] and r.metrics["not_regulating"]]
     note = f"\nDiverged: {', '.join(div)}.\n" if div else ""
-    note += f"\nNot regulating (bounded, but flagged by the health rule of docs/metrics.md; exit status 4): {', '.join(bad)}.\n" if bad else ""
+    note += (
+        f"\nNot regulating (bounded, but flagged by the health rule of docs/metrics.md; exit status 4): {', '.join(bad)}.\n" if bad else ""
+    )
     return "\n".join(lines) + "\n" + note
 
 

@@ -150,3 +150,16 @@ def test_the_figures_of_a_toml_scenario_are_titled_by_its_file(tmp_path, monkeyp
     path.write_text('base = "case1"\n[simulation]\nduration = 2.0\n')
     assert main(["run", str(path), "--out", str(tmp_path / "o")]) in (0, 4)
     assert seen["case"] == "my_arm"
+
+
+def test_the_entries_of_a_comparison_of_a_toml_scenario_are_titled_by_its_file(tmp_path, monkeypatch):
+    """... and so are the run figures of each `anic compare my_arm.toml` entry."""
+    from anic.cli import main
+    from anic.results import figures
+
+    seen = []
+    monkeypatch.setattr(figures, "make_figures", lambda *a, **k: seen.append(k["case"]) or [])
+    path = tmp_path / "my_arm.toml"
+    path.write_text('base = "case1"\n[simulation]\nduration = 2.0\n')
+    assert main(["compare", str(path), "--only", "anic,anic_no_robust", "--out", str(tmp_path / "c")]) == 0
+    assert seen == ["my_arm", "my_arm"]

@@ -120,11 +120,14 @@ def compare(
     out: str | Path | None = None,
     figures: bool = True,
     case: str | None = None,
+    title: str | None = None,
     log: Callable[[str], None] | None = None,
 ) -> dict[str, RunResult]:
     """Run the selected entries on one scenario; write DIR/<entry>/ run directories,
-    ``comparison.md``, ``comparison.csv`` and overlay figures if ``out`` is given."""
+    ``comparison.md``, ``comparison.csv`` and overlay figures if ``out`` is given. The entries' figures are
+    titled ``case`` (a preset's name), else ``title``, else the scenario file's name."""
     say = log or (lambda s: None)
+    title = Path(str(source)).stem if title is None else title
     names = select(only)
     known = entries()
     # every entry is named: a scenario's controller.kind (a tuned baseline's) does not pick one here
@@ -143,7 +146,7 @@ def compare(
         res = run(config=c, model=m)
         results[name] = res
         if out is not None:
-            write(res, Path(out) / name, figures=figures, case=case)
+            write(res, Path(out) / name, figures=figures, case=case, name=title)
         el = time.perf_counter() - t0
         eta = (time.perf_counter() - t_all) / i * (len(names) - i)
         flag = "  DIVERGED" if res.metrics["diverged"] else ""
