@@ -52,19 +52,29 @@ def test_the_kind_of_a_directory_is_read_from_its_files(dirs, tmp_path):
 
 
 def test_pages_load_nothing_from_outside(dirs):
-    """No external script, style, image or link: figures are data URIs, Plotly is inlined."""
-    for k in ("run", "compare", "study", "tuning"):
+    """No external script, style, image or link: figures are data URIs, Plotly is inlined (a comparison's pages
+    load the one copy in the comparison's directory)."""
+    shared = '<script charset="utf-8" src="plotly.min.js"></script>', '<script charset="utf-8" src="../plotly.min.js"></script>'
+    for k in ("run", "compare", "study", "tuning", "compare/anic"):
         page = (dirs / k / "report.html").read_text()
+        for tag in shared:
+            page = page.replace(tag, "")  # the comparison's own copy, checked below
         assert page.count("<script") == page.count('<script type="text/javascript">') + page.count("<script>")  # no src=
         page = re.sub(r"<script\b[^>]*>.*?</script>", "", page, flags=re.S)  # the inlined library's own strings
         tags = re.findall(r"<(?:script|link|img|iframe)\b[^>]*>", page)
         assert not [t for t in tags if re.search(r"\b(?:src|href)\s*=\s*['\"]?(?:https?:)?//", t)], k
         assert [h for h in re.findall(r"<a [^>]*href='([^']+)'", page) if "//" in h] == []
         assert f"anic {anic.__version__}" in page
-    # a comparison's entries have their own pages, linked from it
+    # a comparison's entries have their own pages, linked from it, and all share one copy of Plotly
     assert (dirs / "compare" / "anic" / "report.html").is_file() and "href='anic/report.html'" in (
         dirs / "compare" / "report.html"
     ).read_text()
+    js = dirs / "compare" / "plotly.min.js"
+    assert js.stat().st_size > 1e6 and "Plotly" in js.read_text()[:5000]
+    assert shared[0] in (dirs / "compare" / "report.html").read_text()
+    for n in ("anic", "impedance_ct"):
+        page = dirs / "compare" / n / "report.html"
+        assert shared[1] in page.read_text() and page.stat().st_size < js.stat().st_size  # the library is not in it
 
 
 def tmp_path_factory_page(dirs) -> str:

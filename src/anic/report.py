@@ -146,11 +146,18 @@ def _pre(title: str, path: Path) -> str:
     return f"<h2>{_e(title)}</h2><details><summary>{_e(path.name)}</summary><pre>{_e(path.read_text())}</pre></details>"
 
 
-class _Plots:
-    """Interactive plots of a page (Plotly): the library's JavaScript once, a div and a JSON spec per plot."""
+#: the file a comparison's pages share Plotly's JavaScript in (written once, beside comparison.md)
+PLOTLY_JS = "plotly.min.js"
 
-    def __init__(self) -> None:
+
+class _Plots:
+    """Interactive plots of a page (Plotly): the library's JavaScript once, a div and a JSON spec per plot.
+    ``js``: True embeds the library (a page that stands alone), a relative path loads it from that file (a
+    comparison's pages share one copy, :data:`PLOTLY_JS`)."""
+
+    def __init__(self, js: bool | str = True) -> None:
         self.parts: list[str] = []
+        self.js = js
 
     def add(self, title: str, traces: list[dict], x_title: str, y_title: str, log_y: bool = False, note: str = "") -> None:
         import plotly.graph_objects as go  # the report's library: only when a page is drawn
@@ -167,8 +174,8 @@ class _Plots:
             height=420,
             template="plotly_white",
         )
-        first = not self.parts
-        div = fig.to_html(full_html=False, include_plotlyjs=first, config={"displaylogo": False, "responsive": True})
+        js = self.js if not self.parts else False
+        div = fig.to_html(full_html=False, include_plotlyjs=js, config={"displaylogo": False, "responsive": True})
         self.parts.append(f'<div class="plot-wrap">{div}</div>' + (f'<p class="meta">{_e(note)}</p>' if note else ""))
 
     def html(self, heading: str = "Interactive plots") -> str:
@@ -282,13 +289,13 @@ def _run_traces(path: Path, name: str = "") -> dict[str, list[dict]]:
     }
 
 
-def _run_page(path: Path) -> str:
+def _run_page(path: Path, js: bool | str = True) -> str:
     m = json.loads((path / "metrics.json").read_text())
     cfg = _flatten(_config(path / "config.toml"))
     tr = _run_traces(path)
     k = tr["stride"][0]["k"]
     note = f"every {k}th sample of the time series" if k > 1 else "every sample of the time series"
-    plots = _Plots()
+    plots = _Plots(js)
     plots.add("Task-space position error", tr["error"], "t (s)", "|X_r − X| (m)", log_y=True, note=note)
     plots.add("Contact force along the wall's normal", tr["force"], "t (s)", "F (N)", note=note)
     lim = cfg.get("actuator.voltage_limit") or 0
@@ -309,7 +316,7 @@ def _run_page(path: Path) -> str:
 COMPARE_KEYS = ("rms_pos_err_free_m", "rms_force_err_contact_N", "max_abs_force_err_contact_N", "max_abs_voltage_V", "rms_voltage_step_V")
 
 
-def _compare_page(path: Path) -> str:
+def _compare_page(path: Path, js: bool | str = True) -> str:
     res = json.loads((path / "comparison.json").read_text())
     names = list(res)
     cfg = _flatten(_config(path / names[0] / "config.toml")) if names and (path / names[0] / "config.toml").is_file() else {}
@@ -327,7 +334,7 @@ def _compare_page(path: Path) -> str:
             f"<tr><th>{link}{flag}</th>" + "".join(_cell(f"{n}.{k}", m.get(k), METRICS.get(k, ("",))[0]) for k in COMPARE_KEYS) + "</tr>"
         )
     table = f"<table class='metrics'><tr><th>entry</th>{head}</tr>{''.join(rows)}</table>"
-    plots = _Plots()
+    plots = _Plots(js)
     runs = [n for n in names if has_timeseries(path / n)]
     if runs:
         trs = {n: _run_traces(path / n, n) for n in runs}
@@ -519,14 +526,24 @@ _PAGES = {"run": _run_page, "compare": _compare_page, "study": _study_page, "tun
 
 def write_report(path: str | Path, out: str | Path | None = None) -> Path:
     """Write the HTML page of the result directory ``path`` (default ``path/report.html``); returns its path.
-    A comparison also gets one page per entry (``path/<entry>/report.html``), which its page links to."""
+    A comparison also gets one page per entry (``path/<entry>/report.html``), which its page links to; its
+    pages share one copy of Plotly's JavaScript (``path/plotly.min.js``) instead of carrying 4.8 MB each, so
+    they open from the comparison's directory as a whole (still no network request)."""
     p = Path(path)
     kind = kind_of(p)
+    target = Path(out) if out is not None else p / "report.html"
     if kind == "compare":
+        import plotly.offline  # the report's library: only when a page is drawn
+
+        js = p / PLOTLY_JS
+        js.write_text(plotly.offline.get_plotlyjs(), encoding="utf-8")
         for n in json.loads((p / "comparison.json").read_text()):
             if has_timeseries(p / n):
-                write_report(p / n)
-    target = Path(out) if out is not None else p / "report.html"
-    page = _study_page(p, os.path.relpath(p.resolve(), target.resolve().parent)) if kind == "study" else _PAGES[kind](p)
+                (p / n / "report.html").write_text(_run_page(p / n, js=f"../{PLOTLY_JS}"), encoding="utf-8")
+        page = _compare_page(p, js=os.path.relpath(js.resolve(), target.resolve().parent))
+    elif kind == "study":
+        page = _study_page(p, os.path.relpath(p.resolve(), target.resolve().parent))
+    else:
+        page = _PAGES[kind](p)
     target.write_text(page, encoding="utf-8")
     return target
