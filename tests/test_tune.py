@@ -17,6 +17,7 @@ import pytest
 import anic
 from anic.errors import ConfigError, StudyDirError
 from anic.scenario.resolve import resolve
+from anic.scenario.specs import parse_dimension
 from anic.studies import tune as tu
 from conftest import call_cli
 
@@ -444,3 +445,22 @@ def test_the_light_arm_diverges_with_the_papers_gains_and_runs_with_the_tuned_on
     m = anic.run(tuned).metrics
     assert not m["diverged"] and m["contact_entries"] >= 3
     assert m["rms_pos_err_free_m"] <= 0.01 and m["rms_force_err_contact_N"] <= 1.5
+
+
+def test_the_default_space_leaves_out_what_the_contact_law_does_not_read():
+    """A gain of another contact law is a dimension the runs cannot feel: under the default law (robust) the
+    stiffness law's force integral is not tuned, under the stiffness law it is, and the printed law reads
+    neither it nor the contact velocity's tau_velocity; each omission is said in the notes."""
+    from anic.studies.tune import default_keys
+
+    def space(law):
+        keys, notes = default_keys(resolve("case1", {"controller.force_law": law}))
+        return {parse_dimension(k).key for k in keys}, notes
+
+    robust, notes = space("robust")
+    assert "controller.force_integral" not in robust and "controller.tau_velocity" in robust
+    assert any("controller.force_integral is not read by the contact law 'robust'" in n for n in notes)
+    stiffness, _ = space("stiffness")
+    assert {"controller.force_integral", "controller.tau_velocity"} <= stiffness
+    printed, _ = space("printed")
+    assert not {"controller.force_integral", "controller.tau_velocity"} & printed and "controller.K_c1" in printed

@@ -51,7 +51,7 @@ from ..metrics import empty_window_hint, task_lacks
 from ..results.tune_report import HELDOUT_OFFSET, SCALES, convergence_figure, report_markdown
 from ..scenario.arm import is_pose, task_dim
 from ..scenario.blocks import free_pole
-from ..scenario.registry import CONTROLLERS
+from ..scenario.registry import CONTROLLERS, FORCE_LAWS
 from ..scenario.resolve import resolve, to_toml
 from ..scenario.schema import PRESETS, SCHEMA
 from ..scenario.specs import Dimension, parse_dimension, parse_spec, parse_weights
@@ -93,11 +93,17 @@ def start(d: Dimension, cfg: dict) -> float:
 def default_keys(cfg: dict) -> tuple[list[str], list[str]]:
     """(the default dimensions of ``cfg``'s controller, from its registration; the notes on what was left out)."""
     keys, notes = [], []
-    for text in CONTROLLERS[cfg["controller.kind"]].tune:
+    entry = CONTROLLERS[cfg["controller.kind"]]
+    law = FORCE_LAWS[cfg["controller.force_law"]] if "controller.force_law" in entry.reads else None
+    laws_keys = {k for _, e in FORCE_LAWS.items() for k in (*e.fields, *e.reads)}
+    for text in entry.tune:
         d = parse_dimension(text)
         v = cfg[d.key]
         if d.factor and all(x == 0 for x in np.atleast_1d(v)):
             notes.append(f"{d.key} is 0 in the scenario (switched off): not tuned")
+            continue
+        if law is not None and d.key in laws_keys and d.key not in law.reads:
+            notes.append(f"{d.key} is not read by the contact law {law.name!r} (controller.force_law): not tuned")
             continue
         keys.append(text)
     return keys, notes
