@@ -121,7 +121,8 @@ def test_montecarlo_and_tune_on_a_redundant_arm(tmp_path):
     res = anic.tune(
         "planar3", {"simulation.duration": 5.0}, out=tmp_path / "t", generations=1, population=4, draws=2, heldout=2, figures=False
     )
-    assert res["generations"] == 1 and res["runs"] == 12
+    # the scenario's gains on 2 + 2 draws, 4 candidates on 2, and the best on the 2 held-out ones if it beat them
+    assert res["generations"] == 1 and res["runs"] == 4 + 8 + (2 if res["best"]["overrides"] else 0)
     before = res["before"]["heldout"]
     assert before["invalid"] == 0 and before["diverged"] == 0 and before["objective"] < 10.0
 
