@@ -102,7 +102,8 @@ def _normal(cfg: dict[str, Any]) -> np.ndarray:
 def _x_wall(cfg: dict[str, Any]) -> float:
     """Where the arm is held along the normal when pressing the largest desired force F_max."""
     F_max = max(cfg["force.F_d"] + abs(cfg["force.amplitude"]), 0.0)
-    return cfg["environment.x_e"] + environment(cfg).static_penetration(F_max)
+    # along the actual wall's own normal: its turn against the loop's frame changes no penetration (and needs the scene)
+    return cfg["environment.x_e"] + environment(cfg, turned=False).static_penetration(F_max)
 
 
 def _held_at_wall(cfg: dict[str, Any], P: np.ndarray) -> np.ndarray:
