@@ -6,6 +6,9 @@ import jax.numpy as jnp
 
 from ..contact_mode import constrained_axes
 
+#: prior weight of the told stiffness K_e,nom in a law's stiffness estimate, as a squared penetration (D25, D28a) [m²]
+K_PRIOR = 1e-10
+
 
 def contact_velocity(tau_velocity, X_prev, v_corr, contact_prev, X, dXh, in_c, dt):
     """The task velocity ẑ1 uses in contact along the constrained axes: Jx̂2 plus a correction toward the

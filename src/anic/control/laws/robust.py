@@ -12,7 +12,7 @@ from ..._types import Scalar, TaskVec, Vec
 from ...world.robots.base import RobotModel, inv
 from ..contact_mode import constrained_axes, update_mode_measured
 from ..controller import ContactLaw, Sample
-from .common import contact_velocity
+from .common import K_PRIOR, contact_velocity
 
 #: x_cap when no cap is active (a finite sentinel: the engine treats a non-finite state as divergence) [m]
 NO_CAP = 1.0e30
@@ -23,8 +23,6 @@ K_HAT_FLOOR = 0.05
 PEN_MIN = 1.0e-4
 #: prior weight of B = 0 in the wall's fit, as a squared velocity (1 mm/s) (D28a) [m²/s²]
 B_PRIOR = 1.0e-6
-#: prior weight of the told stiffness in the wall's fit, as a squared penetration (D28a) [m²]
-K_PRIOR = 1e-10
 #: prior weight of ĝ = 0 in the push-feedthrough estimate, as a squared push increment (D28g) [N²]
 PUSH_PRIOR = 1.0e-2
 #: ĝ is held below this in K_n's push-following factor (1 + P_f ĝ)/(1 − ĝ) (D28g) [-]

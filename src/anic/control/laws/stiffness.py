@@ -10,10 +10,7 @@ from ..._pytree import Pytree, pytree
 from ..._types import Scalar, TaskVec
 from ..contact_mode import constrained_axes, update_mode
 from ..controller import ContactLaw, Sample
-from .common import contact_velocity
-
-#: prior weight of the nominal stiffness in the estimate, as a squared penetration [m²]
-K_PRIOR = 1e-10
+from .common import K_PRIOR, contact_velocity
 
 
 @pytree
