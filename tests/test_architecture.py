@@ -16,12 +16,14 @@ SRC = Path(__file__).resolve().parents[1] / "src" / "anic"
 #: the floors, bottom up: a module may import only from its floor or those below it
 FLOORS = [
     ("anic._version", "anic._pytree", "anic._types", "anic._setup", "anic.errors", "anic._registration"),
+    ("anic.codegen",),
     ("anic.world",),
     ("anic.control",),
     ("anic.metrics", "anic.engine"),
     ("anic.scenario",),
     ("anic.results",),
     ("anic.studies",),
+    ("anic.rtstep", "anic.export"),
     ("anic.realtime", "anic.twin", "anic.envs", "anic.report"),
     ("anic.cli", "anic"),
 ]

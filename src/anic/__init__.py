@@ -17,8 +17,9 @@ draws the package):
   (the frozen-dataclass decorator their parameters need)
 - robots: :class:`Planar2`, :class:`Chain`, :func:`load_robot` (an n-joint chain from a URDF, needs
   ``anic[urdf]``), :func:`check_robot`, :func:`with_robot` (another arm in the same engine)
-- a 1 kHz loop on a real arm: :class:`RealtimeController` (``reset``, ``step(q, F_e) -> u``); the
-  same loop against MuJoCo: :mod:`anic.twin` (needs ``anic[mujoco]``)
+- a 1 kHz loop on a real arm: :class:`RealtimeController` (``reset``, ``step(q, F_e) -> u``;
+  ``backend="c"`` runs the generated C), :func:`export_c` (that sample as C99 source, a C++ wrapper,
+  a benchmark: ``anic export``); the same loop against MuJoCo: :mod:`anic.twin` (needs ``anic[mujoco]``)
 - errors: :class:`AnicError` and its kinds :class:`ConfigError`, :class:`ArgumentError`,
   :class:`RobotModelError`, :class:`StudyDirError`
 - Gymnasium environments (``anic[gym]``): :mod:`anic.envs`, an attribute of ``anic`` (imported on
@@ -52,6 +53,7 @@ from .errors import ArgumentError as ArgumentError
 from .errors import ConfigError as ConfigError
 from .errors import RobotModelError as RobotModelError
 from .errors import StudyDirError as StudyDirError
+from .export import export_c as export_c
 from .metrics import METRICS as METRICS
 from .metrics import compute as compute_metrics
 from .realtime import RealtimeController as RealtimeController
@@ -129,6 +131,7 @@ __all__ = [
     "compare",
     "compute_metrics",
     "configure",
+    "export_c",
     "load_robot",
     "load_scenario",
     "pytree",

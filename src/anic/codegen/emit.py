@@ -1,0 +1,1093 @@
+"""A jaxpr written out as one C99 function: generated from the step JAX runs, never ported by hand.
+
+:func:`emit_function` traces a Python function (as :func:`jax.jit` would) and walks its jaxpr:
+
+1. **flatten** — nested calls (``jit``, ``custom_jvp_call``, ``custom_vjp_call``, ``remat``, the
+   ``solve`` of ``custom_linear_solve``) are inlined; a ``cond`` whose index is known at trace time
+   (``platform_index``: this is the CPU) is its branch, one with a run-time index computes every
+   branch and selects (the step is pure); every equation whose inputs are all constants is
+   evaluated once, here, with JAX itself (``iota``, index arithmetic); unread results are dropped.
+2. **views** — an equation that only moves elements (reshape, squeeze, slice, split, transpose,
+   broadcast, concatenate, pad, a gather at constant indices, ...) is evaluated on element *codes*
+   (JAX runs it on ``arange``) to learn which input element each output element is; a contiguous
+   run of one input becomes an alias (no code), anything else a copy.
+3. **storage** — every other value gets a slot in one of two work arrays the caller owns
+   (``double`` for floating values, ``int64_t`` for integers and booleans), reused once the value
+   is dead (first fit); constants become ``static const`` tables (hexadecimal float literals: the
+   values are exact).
+4. **C** — one loop (or one statement) per equation; the element-wise operations are C99's
+   (``<math.h>``), with XLA's NaN-propagating ``max``/``min`` and saturating float→int conversion.
+
+What the C does is what XLA does up to floating-point rounding: the order of a sum, the
+polynomial of a transcendental function, FMA contraction (the build files pass
+``-ffp-contract=off``). A primitive the emitter does not know raises :class:`UnsupportedPrimitive`
+naming it. The generated function takes ``const double *`` / ``const int64_t *`` inputs and
+``double *`` / ``int64_t *`` outputs in the order of the flattened pytrees (booleans as 0/1 in
+``int64_t``), then the two work arrays; it allocates nothing, calls nothing but ``<math.h>``, and
+touches no global state.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass, field
+from typing import Any
+
+import jax
+import numpy as np
+from jax._src import core as jcore
+
+from ..errors import AnicError
+
+__all__ = ["CFunction", "UnsupportedPrimitive", "emit_function", "emit_source"]
+
+
+class UnsupportedPrimitive(AnicError):
+    """The jaxpr holds a primitive (or a form of one) that the C emitter does not know."""
+
+    def __init__(self, name: str, problem: str = ""):
+        self.primitive = name
+        super().__init__(
+            f"C emitter: primitive `{name}` is not supported{': ' + problem if problem else ''}; "
+            "write the step without it or add it to anic.codegen.emit"
+        )
+
+
+# ----------------------------------------------------------------------------------------- values
+
+
+def _pool(dtype) -> str:
+    dt = np.dtype(dtype)
+    if dt == np.float64:
+        return "d"
+    if dt.kind in "iub":
+        return "i"
+    raise UnsupportedPrimitive(f"dtype {dt}", "the emitter writes float64, integer and boolean values only (enable x64)")
+
+
+@dataclass(eq=False)
+class Val:
+    """One array value of the flattened program: where it lives and its shape."""
+
+    shape: tuple
+    dtype: Any
+    const: np.ndarray | None = None  # the value, when known at trace time
+    base: Val | None = None  # a view: the storage of ``base`` from element ``offset`` on
+    offset: int = 0
+    slot: int | None = None  # own storage: offset in its pool
+    arg: str | None = None  # an input of the function: the C name of its pointer
+    last_use: int = -1
+
+    @property
+    def size(self) -> int:
+        return int(np.prod(self.shape, dtype=np.int64))
+
+    @property
+    def pool(self) -> str:
+        return _pool(self.dtype)
+
+    def root(self) -> Val:
+        v = self
+        while v.base is not None:
+            v = v.base
+        return v
+
+    def root_offset(self) -> int:
+        v, off = self, 0
+        while v.base is not None:
+            off += v.offset
+            v = v.base
+        return off
+
+
+@dataclass
+class Eqn:
+    prim: str
+    ins: list  # of Val
+    outs: list  # of Val
+    params: dict
+    primitive: Any = None
+
+
+@dataclass
+class CFunction:
+    """One generated function: ``source`` (its static tables and its body), ``declaration`` (the
+    prototype), the shapes and dtypes of its inputs and outputs, and the sizes of the two work arrays
+    (``n_double`` doubles, ``n_int`` int64_t) the caller passes."""
+
+    name: str
+    declaration: str
+    source: str
+    inputs: list  # (shape, dtype) per flattened input
+    outputs: list  # (shape, dtype) per flattened output
+    n_double: int
+    n_int: int
+    in_tree: Any = None
+    out_tree: Any = None
+    primitives: dict = field(default_factory=dict)  # count per primitive in the flattened program
+
+
+# ---------------------------------------------------------------------------------------- flatten
+
+_CALLS = {"jit": "jaxpr", "pjit": "jaxpr", "closed_call": "call_jaxpr", "core_call": "call_jaxpr", "remat": "jaxpr", "checkpoint": "jaxpr"}
+_CUSTOM = {"custom_jvp_call": "call_jaxpr", "custom_vjp_call": "call_jaxpr", "custom_vjp_call_jaxpr": "fun_jaxpr"}
+#: equations that only pass their input(s) through
+_IDENTITY = {"optimization_barrier", "copy", "copy_p", "stop_gradient", "reduce_precision"}
+#: equations that only move elements (views or copies), learned by running them on element codes
+_MOVES = {
+    "reshape",
+    "squeeze",
+    "expand_dims",
+    "broadcast_in_dim",
+    "transpose",
+    "slice",
+    "rev",
+    "concatenate",
+    "pad",
+    "split",
+    "stack",
+}
+
+
+def _jaxpr_of(p):
+    """(jaxpr, consts) of a ClosedJaxpr or an open Jaxpr."""
+    if hasattr(p, "jaxpr") and hasattr(p, "consts"):
+        return p.jaxpr, list(p.consts)
+    return p, []
+
+
+class _Program:
+    def __init__(self):
+        self.eqns: list[Eqn] = []
+
+    # the values of one jaxpr, with its inputs bound to ``args`` (Vals)
+    def inline(self, jaxpr, consts, args) -> list:
+        env: dict = {}
+
+        def read(a):
+            if isinstance(a, jcore.Literal):
+                return _constant(np.asarray(a.val, dtype=a.aval.dtype))
+            return env[a]
+
+        for v, c in zip(jaxpr.constvars, consts):
+            env[v] = _constant(np.asarray(c))
+        for v, a in zip(jaxpr.invars, args):
+            env[v] = a
+        for e in jaxpr.eqns:
+            ins = [read(a) for a in e.invars]
+            outs = self.equation(e, ins)
+            for v, o in zip(e.outvars, outs):
+                if not isinstance(v, jcore.DropVar):
+                    env[v] = o
+        return [read(a) for a in jaxpr.outvars]
+
+    def equation(self, e, ins) -> list:
+        name = e.primitive.name
+        avals = [v.aval for v in e.outvars]
+        if name in _CALLS or name in _CUSTOM:
+            key = _CALLS.get(name) or _CUSTOM[name]
+            sub, consts = _jaxpr_of(e.params[key])
+            return self.inline(sub, consts, ins)
+        if name in _IDENTITY:
+            return list(ins)
+        if name == "custom_linear_solve":
+            n = e.params["const_lengths"]
+            skip = n.matvec + n.vecmat
+            solve_consts = ins[skip : skip + n.solve]
+            b = ins[skip + n.solve + n.transpose_solve :]
+            sub, consts = _jaxpr_of(e.params["jaxprs"].solve)
+            return self.inline(sub, consts, [*solve_consts, *b])
+        if name == "platform_index":
+            return [_constant(np.asarray(_platform_index(e.params["platforms"]), dtype=avals[0].dtype))]
+        if name == "cond":
+            index, ops = ins[0], ins[1:]
+            branches = e.params["branches"]
+            if index.const is not None:
+                k = int(np.clip(index.const, 0, len(branches) - 1))
+                sub, consts = _jaxpr_of(branches[k])
+                return self.inline(sub, consts, ops)
+            results = [self.inline(*_jaxpr_of(b), ops) for b in branches]
+            idx = self.add("clamp", [_constant(np.asarray(0, index.dtype)), index, _constant(np.asarray(len(branches) - 1, index.dtype))], [index], {})
+            return [self.add("select_n", [idx[0], *outs], [outs[0]], {})[0] for outs in zip(*results)]
+        if name in ("while", "scan"):
+            raise UnsupportedPrimitive(name, "loops are not emitted; unroll it with a Python loop or lax.fori_loop(..., unroll=True)")
+        outs = [Val(tuple(a.shape), a.dtype) for a in avals]
+        if all(x.const is not None for x in ins) and name not in ("rng_bit_generator", "random_bits"):
+            vals = e.primitive.bind(*[x.const for x in ins], **e.params)
+            vals = vals if e.primitive.multiple_results else [vals]
+            return [_constant(np.asarray(v)) for v in vals]
+        self.eqns.append(Eqn(name, ins, outs, dict(e.params), e.primitive))
+        return outs
+
+    def add(self, prim, ins, like, params) -> list:
+        outs = [Val(tuple(v.shape), v.dtype) for v in like]
+        self.eqns.append(Eqn(prim, ins, outs, params))
+        return outs
+
+
+def _constant(a: np.ndarray) -> Val:
+    return Val(tuple(a.shape), a.dtype, const=a)
+
+
+def _platform_index(platforms) -> int:
+    for i, p in enumerate(platforms):
+        if p is not None and "cpu" in p:
+            return i
+    for i, p in enumerate(platforms):
+        if p is None:
+            return i
+    raise UnsupportedPrimitive("platform_index", f"no branch for the CPU among {platforms}")
+
+
+def _dead_code(eqns: list[Eqn], outputs: list[Val]) -> list[Eqn]:
+    live = {id(v) for v in outputs}
+    kept = []
+    for e in reversed(eqns):
+        if any(id(o) in live for o in e.outs):
+            kept.append(e)
+            live.update(id(x) for x in e.ins)
+    return kept[::-1]
+
+
+# ------------------------------------------------------------------------------------------ views
+
+
+def _element_map(e: Eqn):
+    """For a move equation: per output, the int64 array of source codes (input j's element i has code
+    base_j + i), learned by running the primitive on the codes; -1 marks a fill value."""
+    codes, base = [], 0
+    for x in e.ins:
+        codes.append(np.arange(base, base + x.size, dtype=np.int64).reshape(x.shape))
+        base += x.size
+    params = dict(e.params)
+    if e.prim == "broadcast_in_dim":
+        params["sharding"] = None
+    vals = e.primitive.bind(*codes, **params)
+    vals = vals if e.primitive.multiple_results else [vals]
+    return [np.asarray(v).reshape(-1) for v in vals]
+
+
+def _as_view(e: Eqn, maps) -> bool:
+    """Make each output of a move equation a view of its input where it is one contiguous run of it
+    in order (and of the same pool); True if all outputs became views."""
+    starts = np.cumsum([0] + [x.size for x in e.ins])
+    views = []
+    for out, m in zip(e.outs, maps):
+        if out.size == 0:
+            views.append(None)
+            continue
+        j = int(np.searchsorted(starts, m[0], side="right") - 1)
+        src = e.ins[j]
+        off = int(m[0] - starts[j])
+        if src.const is not None or src.pool != out.pool or not np.array_equal(m, np.arange(m[0], m[0] + out.size)):
+            return False
+        if off + out.size > src.size:
+            return False
+        views.append((src, off))
+    for out, v in zip(e.outs, views):
+        if v is not None:
+            out.base, out.offset = v
+    return True
+
+
+# ------------------------------------------------------------------------------------------------ C
+
+
+def _lit(x, dtype) -> str:
+    dt = np.dtype(dtype)
+    if dt.kind == "f":
+        f = float(x)
+        if math.isnan(f):
+            return "NAN"
+        if math.isinf(f):
+            return "INFINITY" if f > 0 else "(-INFINITY)"
+        return f.hex() if f != 0 else ("-0.0" if math.copysign(1, f) < 0 else "0.0")
+    v = int(x)
+    if v == -(2**63):
+        return "INT64_MIN"
+    return f"INT64_C({v})"
+
+
+_UNARY_F = {
+    "neg": "(-{0})",
+    "abs": "fabs({0})",
+    "sqrt": "sqrt({0})",
+    "rsqrt": "(1.0 / sqrt({0}))",
+    "cbrt": "cbrt({0})",
+    "exp": "exp({0})",
+    "exp2": "exp2({0})",
+    "expm1": "expm1({0})",
+    "log": "log({0})",
+    "log1p": "log1p({0})",
+    "sin": "sin({0})",
+    "cos": "cos({0})",
+    "tan": "tan({0})",
+    "asin": "asin({0})",
+    "acos": "acos({0})",
+    "atan": "atan({0})",
+    "sinh": "sinh({0})",
+    "cosh": "cosh({0})",
+    "tanh": "tanh({0})",
+    "asinh": "asinh({0})",
+    "acosh": "acosh({0})",
+    "atanh": "atanh({0})",
+    "erf": "erf({0})",
+    "erfc": "erfc({0})",
+    "lgamma": "lgamma({0})",
+    "floor": "floor({0})",
+    "ceil": "ceil({0})",
+    "logistic": "(1.0 / (1.0 + exp(-({0}))))",
+    "sign": "anic_signf({0})",
+    "square": "({0} * {0})",
+    "is_finite": "(isfinite({0}) ? 1 : 0)",
+}
+_UNARY_I = {"neg": "(-{0})", "abs": "({0} < 0 ? -{0} : {0})", "sign": "(({0} > 0) - ({0} < 0))", "square": "({0} * {0})"}
+_BINARY = {
+    "add": "({0} + {1})",
+    "add_any": "({0} + {1})",
+    "sub": "({0} - {1})",
+    "mul": "({0} * {1})",
+    "div": "({0} / {1})",
+    "eq": "({0} == {1})",
+    "ne": "({0} != {1})",
+    "lt": "({0} < {1})",
+    "le": "({0} <= {1})",
+    "gt": "({0} > {1})",
+    "ge": "({0} >= {1})",
+}
+_BINARY_F = {"max": "anic_fmax({0}, {1})", "min": "anic_fmin({0}, {1})", "pow": "pow({0}, {1})", "atan2": "atan2({0}, {1})", "rem": "fmod({0}, {1})", "nextafter": "nextafter({0}, {1})"}
+_BINARY_I = {
+    "max": "({0} > {1} ? {0} : {1})",
+    "min": "({0} < {1} ? {0} : {1})",
+    "rem": "({0} % {1})",
+    "and": "({0} & {1})",
+    "or": "({0} | {1})",
+    "xor": "({0} ^ {1})",
+    "shift_left": "({0} << {1})",
+    "shift_right_arithmetic": "({0} >> {1})",
+}
+
+_HELPERS = """\
+static inline double anic_fmax(double a, double b) { return (a != a || a > b) ? a : b; }
+static inline double anic_fmin(double a, double b) { return (a != a || a < b) ? a : b; }
+static inline double anic_signf(double x) { return x > 0.0 ? 1.0 : (x < 0.0 ? -1.0 : x); }
+static inline int64_t anic_f2i(double x, double lo, double hi) { return x != x ? 0 : (x <= lo ? (int64_t)lo : (x >= hi ? (int64_t)hi : (int64_t)x)); }
+"""
+
+
+def _strides(shape) -> list[int]:
+    s, out = 1, []
+    for n in reversed(shape):
+        out.append(s)
+        s *= int(n)
+    return out[::-1]
+
+
+class _Writer:
+    """The C text of one function: tables, then the body."""
+
+    def __init__(self, name: str):
+        self.name = name
+        self.tables: list[str] = []
+        self.body: list[str] = []
+        self.n_tables = 0
+
+    def table(self, values, ctype="int32_t") -> str:
+        vals = np.asarray(values).reshape(-1)
+        name = f"{self.name}_t{self.n_tables}"
+        self.n_tables += 1
+        if ctype == "double":
+            items = [_lit(v, np.float64) for v in vals]
+        else:
+            items = [str(int(v)) for v in vals]
+        lines = []
+        for i in range(0, len(items), 8):
+            lines.append("  " + ", ".join(items[i : i + 8]) + ",")
+        self.tables.append(f"static const {ctype} {name}[{max(len(items), 1)}] = {{\n" + "\n".join(lines or ["  0"]) + "\n};")
+        return name
+
+    def ref(self, v: Val) -> str:
+        """A C pointer expression to the first element of ``v``."""
+        if v.const is not None:
+            if v.size == 1:
+                return ""  # scalars are written inline (``at``)
+            if not hasattr(v, "_table"):
+                v._table = self.table(v.const, "double" if v.pool == "d" else "int64_t")  # type: ignore[attr-defined]
+            return v._table  # type: ignore[attr-defined]
+        r = v.root()
+        off = v.root_offset()
+        if r.arg is not None:
+            return r.arg if off == 0 else f"({r.arg} + {off})"
+        pool = "D" if r.pool == "d" else "I"
+        return f"({pool} + {r.slot + off})"
+
+    def at(self, v: Val, i: str) -> str:
+        """The C expression of element ``i`` of ``v`` (a scalar is broadcast)."""
+        if v.const is not None and v.size == 1:
+            return _lit(v.const.reshape(-1)[0], v.dtype)
+        if v.size == 1:
+            return f"{self.ref(v)}[0]"
+        return f"{self.ref(v)}[{i}]"
+
+    def elementwise(self, out: Val, operands: list, stmt) -> None:
+        """One statement per element of ``out``: ``stmt(operand expressions, output expression)``. An
+        operand is a scalar, of ``out``'s shape, or has size-1 axes broadcast (NumPy's rule): then
+        the loops run over ``out``'s axes (adjacent axes merged) with a stride of 0 where it broadcasts."""
+        O = self.ref(out)
+        if all(x.size == 1 or tuple(x.shape) == tuple(out.shape) for x in operands):
+            self.loop(out.size, stmt([self.at(x, "j") for x in operands], f"{O}[j]"))
+            return
+        dims = [int(n) for n in out.shape]
+        if any(len(x.shape) != len(dims) for x in operands if x.size > 1):
+            raise UnsupportedPrimitive("broadcast", f"operands of ranks {[len(x.shape) for x in operands]} for an output of rank {len(dims)}")
+        # per axis: which operands broadcast along it (merge neighbouring axes with the same pattern)
+        pat = [tuple(x.size > 1 and int(x.shape[k]) == 1 for x in operands) for k in range(len(dims))]
+        groups: list[list[int]] = []
+        for k in range(len(dims)):
+            if dims[k] == 1:
+                continue
+            if groups and pat[groups[-1][-1]] == pat[k]:
+                groups[-1].append(k)
+            else:
+                groups.append([k])
+        sizes = [int(np.prod([dims[k] for k in g])) for g in groups]
+        ostr = [int(np.prod(sizes[i + 1 :])) for i in range(len(sizes))]
+        exprs = []
+        for x in operands:
+            if x.size == 1:
+                exprs.append(self.at(x, "0"))
+                continue
+            xs = _strides(x.shape)
+            terms = []
+            for i, g in enumerate(groups):
+                if int(x.shape[g[-1]]) == 1:
+                    continue
+                terms.append(f"i{i} * {xs[g[-1]]}" if xs[g[-1]] != 1 else f"i{i}")
+            exprs.append(self.at(x, " + ".join(terms) or "0"))
+        oidx = " + ".join(f"i{i} * {ostr[i]}" if ostr[i] != 1 else f"i{i}" for i in range(len(groups))) or "0"
+        head = " ".join(f"for (int i{i} = 0; i{i} < {n}; i{i}++)" for i, n in enumerate(sizes))
+        self.body.append(f"  {head} {stmt(exprs, f'{O}[{oidx}]')}")
+
+    def loop(self, n: int, stmt: str, var: str = "j") -> None:
+        if n == 1:
+            self.body.append("  " + stmt.replace(f"[{var}]", "[0]").replace(f"{{{var}}}", "0"))
+        else:
+            self.body.append(f"  for (int {var} = 0; {var} < {n}; {var}++) {stmt}")
+
+
+def _emit_eqn(w: _Writer, e: Eqn) -> None:
+    name = e.prim
+    out = e.outs[0] if e.outs else None
+    fn = _EMITTERS.get(name)
+    if fn is not None:
+        fn(w, e)
+        return
+    if name in _MOVES:
+        _emit_move(w, e)
+        return
+    ins = e.ins
+    floating = ins and ins[0].pool == "d" and np.dtype(ins[0].dtype).kind == "f"
+    if len(ins) == 1 and (name in (_UNARY_F if floating else _UNARY_I) or name == "not"):
+        if name == "not":
+            expr = "(!{0})" if np.dtype(ins[0].dtype) == np.bool_ else "(~{0})"
+        else:
+            expr = (_UNARY_F if floating else _UNARY_I)[name]
+        w.elementwise(out, ins, lambda a, o: f"{o} = {expr.format(*a)};")
+        return
+    if len(ins) == 2 and (name in _BINARY or name in (_BINARY_F if floating else _BINARY_I) or name in ("and", "or", "xor")):
+        if name in ("and", "or", "xor") and floating:
+            raise UnsupportedPrimitive(name, "on floating values")
+        expr = _BINARY.get(name) or (_BINARY_F if floating else _BINARY_I)[name]
+        w.elementwise(out, ins, lambda a, o: f"{o} = {expr.format(*a)};")
+        return
+    raise UnsupportedPrimitive(name, f"inputs {[f'{np.dtype(x.dtype)}{list(x.shape)}' for x in ins]}")
+
+
+def _emit_move(w: _Writer, e: Eqn) -> None:
+    maps = _element_map(e)
+    starts = np.cumsum([0] + [x.size for x in e.ins])
+    for out, m in zip(e.outs, maps):
+        if out.base is not None or out.size == 0:
+            continue
+        o = w.ref(out)
+        # runs of one input: consecutive (copy) or repeated (broadcast) codes
+        k = 0
+        runs = []
+        while k < len(m):
+            j = int(np.searchsorted(starts, m[k], side="right") - 1) if m[k] >= 0 else -1
+            step = 1 if k + 1 < len(m) and m[k + 1] == m[k] + 1 else 0
+            n = 1
+            while k + n < len(m) and m[k + n] == m[k] + n * step and (m[k + n] >= 0) == (m[k] >= 0) and (j < 0 or m[k + n] < starts[j + 1]):
+                n += 1
+            runs.append((k, n, j, int(m[k] - (starts[j] if j >= 0 else 0)), step))
+            k += n
+        if len(runs) <= 6:
+            for k, n, j, src_off, step in runs:
+                src = e.ins[j]
+                if n == 1:
+                    w.body.append(f"  {o}[{k}] = {w.at(src, str(src_off))};")
+                else:
+                    idx = f"{src_off} + j" if step else str(src_off)
+                    w.body.append(f"  for (int j = 0; j < {n}; j++) {o}[{k} + j] = {w.at(src, idx)};")
+            continue
+        # scattered: one table of (input, element) per output element
+        if len(e.ins) == 1:
+            t = w.table(m)
+            w.loop(out.size, f"{o}[j] = {w.at(e.ins[0], f'{t}[j]')};")
+        else:
+            for j, src in enumerate(e.ins):
+                sel = np.nonzero((m >= starts[j]) & (m < starts[j + 1]))[0]
+                if len(sel) == 0:
+                    continue
+                td, ts = w.table(sel), w.table(m[sel] - starts[j])
+                w.loop(len(sel), f"{o}[{td}[j]] = {w.at(src, f'{ts}[j]')};")
+
+
+def _convert_expr(src, dst, a: str) -> str:
+    if dst.kind == "f":
+        return f"(double){a}"
+    if dst == np.bool_:
+        return f"({a} != 0)"
+    if src.kind == "f":  # saturating, NaN -> 0 (XLA's conversion)
+        lo, hi = (-9223372036854775808.0, 9223372036854774784.0) if dst.itemsize == 8 else (float(np.iinfo(dst).min), float(np.iinfo(dst).max))
+        return f"anic_f2i({a}, {lo!r}, {hi!r})"
+    if dst.itemsize < 8:
+        return f"(int64_t)({'' if dst.kind == 'i' else 'u'}int{8 * dst.itemsize}_t){a}"
+    return a
+
+
+def _emit_convert(w: _Writer, e: Eqn) -> None:
+    x, out = e.ins[0], e.outs[0]
+    src, dst = np.dtype(x.dtype), np.dtype(out.dtype)
+    w.elementwise(out, [x], lambda a, o: f"{o} = {_convert_expr(src, dst, a[0])};")
+
+
+def _emit_select(w: _Writer, e: Eqn) -> None:
+    def stmt(a, o):
+        expr = a[-1]
+        for k in range(len(a) - 3, -1, -1):
+            expr = f"({a[0]} == {k} ? {a[k + 1]} : {expr})"
+        return f"{o} = {expr};"
+
+    w.elementwise(e.outs[0], e.ins, stmt)
+
+
+def _emit_clamp(w: _Writer, e: Eqn) -> None:
+    out = e.outs[0]
+    if out.pool == "d":
+        w.elementwise(out, e.ins, lambda a, o: f"{o} = anic_fmin(anic_fmax({a[1]}, {a[0]}), {a[2]});")
+    else:
+        w.elementwise(out, e.ins, lambda a, o: f"{o} = ({a[1]} < {a[0]} ? {a[0]} : ({a[1]} > {a[2]} ? {a[2]} : {a[1]}));")
+
+
+def _emit_integer_pow(w: _Writer, e: Eqn) -> None:
+    x, out = e.ins[0], e.outs[0]
+    y = int(e.params["y"])
+    ctype = "double" if out.pool == "d" else "int64_t"
+    # JAX's own expansion (binary exponentiation), so the products are the same
+    lines, acc, base, k, n = [], None, "x", abs(y), 0
+    while k > 0:
+        if k & 1:
+            if acc is None:
+                acc = base
+            else:
+                lines.append(f"{ctype} a{n} = {acc} * {base};")
+                acc = f"a{n}"
+                n += 1
+        k >>= 1
+        if k > 0:
+            lines.append(f"{ctype} b{n} = {base} * {base};")
+            base = f"b{n}"
+            n += 1
+    one = "1.0" if out.pool == "d" else "1"
+    res = one if acc is None else acc
+    if y < 0:
+        res = f"{one} / {res}"
+    body = " ".join(lines)
+    w.elementwise(out, [x], lambda a, o: f"{{ {ctype} x = {a[0]}; {body} {o} = {res}; }}")
+
+
+def _emit_dot(w: _Writer, e: Eqn) -> None:
+    lhs, rhs = e.ins
+    out = e.outs[0]
+    (lc, rc), (lb, rb) = e.params["dimension_numbers"]
+    ls, rs = _strides(lhs.shape), _strides(rhs.shape)
+    lf = [d for d in range(len(lhs.shape)) if d not in lc and d not in lb]
+    rf = [d for d in range(len(rhs.shape)) if d not in rc and d not in rb]
+    bshape = [lhs.shape[d] for d in lb]
+    lfs, rfs = [lhs.shape[d] for d in lf], [rhs.shape[d] for d in rf]
+    cshape = [lhs.shape[d] for d in lc]
+    la, ra = [], []
+    for idx in np.ndindex(*bshape, *lfs, *rfs):
+        b, i, j = idx[: len(lb)], idx[len(lb) : len(lb) + len(lf)], idx[len(lb) + len(lf) :]
+        la.append(sum(ls[d] * x for d, x in zip(lb, b)) + sum(ls[d] * x for d, x in zip(lf, i)))
+        ra.append(sum(rs[d] * x for d, x in zip(rb, b)) + sum(rs[d] * x for d, x in zip(rf, j)))
+    lk = [sum(ls[d] * x for d, x in zip(lc, c)) for c in np.ndindex(*cshape)]
+    rk = [sum(rs[d] * x for d, x in zip(rc, c)) for c in np.ndindex(*cshape)]
+    ctype = "double" if out.pool == "d" else "int64_t"
+    L, R, O = w.ref(lhs) or None, w.ref(rhs) or None, w.ref(out)
+    if L is None or R is None:  # a scalar constant operand: materialise
+        raise UnsupportedPrimitive("dot_general", "with a scalar constant operand")
+    if len(la) * len(lk) <= 64:  # small: straight-line sums
+        for o, (a, b) in enumerate(zip(la, ra)):
+            terms = " + ".join(f"{L}[{a + p}] * {R}[{b + q}]" for p, q in zip(lk, rk))
+            w.body.append(f"  {O}[{o}] = {terms};")
+        return
+    tla, tra, tlk, trk = w.table(la), w.table(ra), w.table(lk), w.table(rk)
+    w.body.append(
+        f"  for (int j = 0; j < {len(la)}; j++) {{ {ctype} s = {L}[{tla}[j] + {tlk}[0]] * {R}[{tra}[j] + {trk}[0]]; "
+        f"for (int k = 1; k < {len(lk)}; k++) s += {L}[{tla}[j] + {tlk}[k]] * {R}[{tra}[j] + {trk}[k]]; {O}[j] = s; }}"
+    )
+
+
+def _reduce_tables(x: Val, axes):
+    st = _strides(x.shape)
+    keep = [d for d in range(len(x.shape)) if d not in axes]
+    base = [sum(st[d] * i for d, i in zip(keep, idx)) for idx in np.ndindex(*[x.shape[d] for d in keep])]
+    red = [sum(st[d] * i for d, i in zip(axes, idx)) for idx in np.ndindex(*[x.shape[d] for d in axes])]
+    return base, red
+
+
+_REDUCE = {
+    "reduce_sum": ("{s} + {v}", None),
+    "reduce_prod": ("{s} * {v}", None),
+    "reduce_max": ("anic_fmax({s}, {v})", "({s} > {v} ? {s} : {v})"),
+    "reduce_min": ("anic_fmin({s}, {v})", "({s} < {v} ? {s} : {v})"),
+    "reduce_and": (None, "({s} & {v})"),
+    "reduce_or": (None, "({s} | {v})"),
+    "reduce_xor": (None, "({s} ^ {v})"),
+}
+
+
+def _emit_reduce(w: _Writer, e: Eqn) -> None:
+    x, out = e.ins[0], e.outs[0]
+    axes = tuple(int(a) for a in e.params["axes"])
+    fexpr, iexpr = _REDUCE[e.prim]
+    expr = fexpr if x.pool == "d" else (iexpr or fexpr)
+    if expr is None:
+        raise UnsupportedPrimitive(e.prim, f"on {np.dtype(x.dtype)}")
+    base, red = _reduce_tables(x, axes)
+    X, O = w.ref(x), w.ref(out)
+    if x.size == 1 or not X:
+        w.loop(out.size, f"{O}[j] = {w.at(x, '0')};")
+        return
+    if len(red) == 0:
+        raise UnsupportedPrimitive(e.prim, "over an empty axis")
+    if len(base) * len(red) <= 64:
+        for o, b in enumerate(base):
+            s = f"{X}[{b + red[0]}]"
+            for r in red[1:]:
+                s = expr.format(s=s, v=f"{X}[{b + r}]")
+            w.body.append(f"  {O}[{o}] = {s};")
+        return
+    ctype = "double" if out.pool == "d" else "int64_t"
+    tb, tr = w.table(base), w.table(red)
+    step = expr.format(s="s", v=f"{X}[{tb}[j] + {tr}[k]]")
+    w.body.append(f"  for (int j = 0; j < {len(base)}; j++) {{ {ctype} s = {X}[{tb}[j] + {tr}[0]]; for (int k = 1; k < {len(red)}; k++) s = {step}; {O}[j] = s; }}")
+
+
+def _emit_argminmax(w: _Writer, e: Eqn) -> None:
+    x, out = e.ins[0], e.outs[0]
+    axes = tuple(int(a) for a in e.params["axes"])
+    base, red = _reduce_tables(x, axes)
+    tb, tr = w.table(base), w.table(red)
+    X, O = w.ref(x), w.ref(out)
+    better = ">" if e.prim == "argmax" else "<"
+    ctype = "double" if x.pool == "d" else "int64_t"
+    nan = " || (v != v && b == b)" if x.pool == "d" else ""
+    w.body.append(
+        f"  for (int j = 0; j < {len(base)}; j++) {{ {ctype} b = {X}[{tb}[j]]; int64_t a = 0; "
+        f"for (int k = 1; k < {len(red)}; k++) {{ {ctype} v = {X}[{tb}[j] + {tr}[k]]; if (v {better} b{nan}) {{ b = v; a = k; }} }} {O}[j] = a; }}"
+    )
+
+
+def _emit_cumulative(w: _Writer, e: Eqn) -> None:
+    x, out = e.ins[0], e.outs[0]
+    axis, reverse = int(e.params["axis"]), bool(e.params["reverse"])
+    op = {"cumsum": "{s} + {v}", "cumprod": "{s} * {v}", "cummax": "anic_fmax({s}, {v})", "cummin": "anic_fmin({s}, {v})"}[e.prim]
+    if x.pool == "i":
+        op = {"cumsum": "{s} + {v}", "cumprod": "{s} * {v}", "cummax": "({s} > {v} ? {s} : {v})", "cummin": "({s} < {v} ? {s} : {v})"}[e.prim]
+    base, red = _reduce_tables(x, (axis,))
+    if reverse:
+        red = red[::-1]
+    X, O = w.ref(x), w.ref(out)
+    for b in base:
+        w.body.append(f"  {O}[{b + red[0]}] = {X}[{b + red[0]}];")
+        for p, r in zip(red, red[1:]):
+            w.body.append(f"  {O}[{b + r}] = {op.format(s=f'{O}[{b + p}]', v=f'{X}[{b + r}]')};")
+
+
+def _gather_tables(operand_shape, indices_shape, dn, slice_sizes, out_shape):
+    """Per output element: its position among the index vectors and its window's flat offset."""
+    if dn.operand_batching_dims:
+        raise UnsupportedPrimitive("gather", "with operand batching dimensions")
+    ost = _strides(operand_shape)
+    offset_dims = tuple(dn.offset_dims)
+    window_dims = [d for d in range(len(operand_shape)) if d not in dn.collapsed_slice_dims]
+    batch_shape = tuple(indices_shape[:-1])
+    gpos, base = [], []
+    for idx in np.ndindex(*out_shape):
+        bidx = [i for d, i in enumerate(idx) if d not in offset_dims]
+        widx = [idx[d] for d in offset_dims]
+        gpos.append(int(np.ravel_multi_index(bidx, batch_shape)) if batch_shape else 0)
+        base.append(sum(ost[d] * i for d, i in zip(window_dims, widx)))
+    limits = [int(operand_shape[d]) - int(slice_sizes[d]) for d in dn.start_index_map]
+    return gpos, base, [ost[d] for d in dn.start_index_map], limits
+
+
+def _emit_gather(w: _Writer, e: Eqn) -> None:
+    op, ind = e.ins
+    out = e.outs[0]
+    dn = e.params["dimension_numbers"]
+    mode = str(e.params["mode"])
+    gpos, base, strides, limits = _gather_tables(op.shape, ind.shape, dn, e.params["slice_sizes"], out.shape)
+    K = len(strides)
+    fill = "FILL_OR_DROP" in mode
+    tg, tb = w.table(gpos), w.table(base)
+    lines = [f"int64_t f = {tb}[j]; int oob = 0;"]
+    for k, (s, lim) in enumerate(zip(strides, limits)):
+        lines.append(f"{{ int64_t s = {w.at(ind, f'{tg}[j] * {K} + {k}')}; ")
+        if fill:
+            lines.append(f"if (s < 0 || s > {lim}) oob = 1; ")
+        else:
+            lines.append(f"s = s < 0 ? 0 : (s > {lim} ? {lim} : s); ")
+        lines.append(f"f += {s} * s; }}")
+    if fill:
+        fv = e.params.get("fill_value")
+        if fv is None:
+            dt = np.dtype(out.dtype)
+            fv = np.nan if dt.kind == "f" else (1 if dt == np.bool_ else np.iinfo(dt).min)
+        lines.append(f"{w.ref(out)}[j] = oob ? {_lit(fv, out.dtype)} : {w.at(op, 'f')};")
+    else:
+        lines.append(f"(void)oob; {w.ref(out)}[j] = {w.at(op, 'f')};")
+    w.body.append(f"  for (int j = 0; j < {out.size}; j++) {{ {' '.join(lines)} }}")
+
+
+def _emit_scatter(w: _Writer, e: Eqn) -> None:
+    op, ind, upd = e.ins[:3]
+    out = e.outs[0]
+    dn = e.params["dimension_numbers"]
+    if dn.operand_batching_dims:
+        raise UnsupportedPrimitive(e.prim, "with operand batching dimensions")
+    combine = {"scatter": "{v}", "scatter-add": "{o} + {v}", "scatter_add": "{o} + {v}", "scatter-mul": "{o} * {v}", "scatter_mul": "{o} * {v}"}
+    if e.prim not in combine:
+        raise UnsupportedPrimitive(e.prim)
+    O = w.ref(out)
+    w.loop(out.size, f"{O}[j] = {w.at(op, 'j')};")
+    ost = _strides(op.shape)
+    uwd = tuple(dn.update_window_dims)
+    window_dims = [d for d in range(len(op.shape)) if d not in dn.inserted_window_dims]
+    wsize = {d: 1 for d in range(len(op.shape))}
+    for d, u in zip(window_dims, uwd):
+        wsize[d] = int(upd.shape[u])
+    batch_shape = tuple(ind.shape[:-1])
+    gpos, base = [], []
+    for idx in np.ndindex(*upd.shape):
+        bidx = [i for d, i in enumerate(idx) if d not in uwd]
+        widx = [idx[d] for d in uwd]
+        gpos.append(int(np.ravel_multi_index(bidx, batch_shape)) if batch_shape else 0)
+        base.append(sum(ost[d] * i for d, i in zip(window_dims, widx)))
+    sdims = tuple(dn.scatter_dims_to_operand_dims)
+    K = len(sdims)
+    clip = "CLIP" in str(e.params["mode"])
+    tg, tb = w.table(gpos), w.table(base)
+    lines = [f"int64_t f = {tb}[j]; int oob = 0;"]
+    for k, d in enumerate(sdims):
+        lim = int(op.shape[d]) - wsize[d]
+        lines.append(f"{{ int64_t s = {w.at(ind, f'{tg}[j] * {K} + {k}')}; ")
+        lines.append(f"s = s < 0 ? 0 : (s > {lim} ? {lim} : s); " if clip else f"if (s < 0 || s > {lim}) oob = 1; ")
+        lines.append(f"f += {ost[d]} * s; }}")
+    expr = combine[e.prim].format(o=f"{O}[f]", v=w.at(upd, "j"))
+    lines.append(f"if (!oob) {O}[f] = {expr};")
+    w.body.append(f"  for (int j = 0; j < {upd.size}; j++) {{ {' '.join(lines)} }}")
+
+
+def _emit_dynamic_slice(w: _Writer, e: Eqn) -> None:
+    op, starts = e.ins[0], e.ins[1:]
+    out = e.outs[0]
+    ost = _strides(op.shape)
+    rel = [sum(ost[d] * i for d, i in enumerate(idx)) for idx in np.ndindex(*out.shape)]
+    parts = []
+    for d, s in enumerate(starts):
+        lim = int(op.shape[d]) - int(out.shape[d])
+        a = w.at(s, "0")
+        parts.append(f"({ost[d]} * ((int64_t)({a}) < 0 ? 0 : ((int64_t)({a}) > {lim} ? {lim} : (int64_t)({a}))))")
+    tr = w.table(rel)
+    w.body.append(f"  {{ int64_t f0 = {' + '.join(parts) or '0'}; for (int j = 0; j < {out.size}; j++) {w.ref(out)}[j] = {w.at(op, f'f0 + {tr}[j]')}; }}")
+
+
+def _emit_dynamic_update_slice(w: _Writer, e: Eqn) -> None:
+    op, upd, starts = e.ins[0], e.ins[1], e.ins[2:]
+    out = e.outs[0]
+    O = w.ref(out)
+    w.loop(out.size, f"{O}[j] = {w.at(op, 'j')};")
+    ost = _strides(op.shape)
+    rel = [sum(ost[d] * i for d, i in enumerate(idx)) for idx in np.ndindex(*upd.shape)]
+    parts = []
+    for d, s in enumerate(starts):
+        lim = int(op.shape[d]) - int(upd.shape[d])
+        a = w.at(s, "0")
+        parts.append(f"({ost[d]} * ((int64_t)({a}) < 0 ? 0 : ((int64_t)({a}) > {lim} ? {lim} : (int64_t)({a}))))")
+    tr = w.table(rel)
+    w.body.append(f"  {{ int64_t f0 = {' + '.join(parts) or '0'}; for (int j = 0; j < {upd.size}; j++) {O}[f0 + {tr}[j]] = {w.at(upd, 'j')}; }}")
+
+
+def _emit_sort(w: _Writer, e: Eqn) -> None:
+    dim, nk = int(e.params["dimension"]), int(e.params["num_keys"])
+    x0 = e.ins[0]
+    base, red = _reduce_tables(x0, (dim,))
+    L = len(red)
+    # a stable insertion sort of each row's positions, lexicographic on the keys (NaN last)
+    keys = e.ins[:nk]
+
+    def less(a, b):
+        terms = []
+        for k in keys:
+            A, B = w.at(k, f"r + {a}"), w.at(k, f"r + {b}")
+            if k.pool == "d":
+                terms.append((f"(({A}) < ({B}) || (({B}) != ({B}) && ({A}) == ({A})))", f"(({A}) == ({B}) || (({A}) != ({A}) && ({B}) != ({B})))"))
+            else:
+                terms.append((f"({A} < {B})", f"({A} == {B})"))
+        expr = terms[-1][0]
+        for lt, eq in reversed(terms[:-1]):
+            expr = f"({lt} || ({eq} && {expr}))"
+        return expr
+
+    st = _strides(x0.shape)[dim]
+    tb = w.table(base)
+    body = [f"int p[{L}]; for (int k = 0; k < {L}; k++) p[k] = k; int64_t r = {tb}[j];"]
+    body.append(f"for (int k = 1; k < {L}; k++) {{ int c = p[k]; int m = k; while (m > 0 && {less(f'{st} * c', f'{st} * p[m - 1]')}) {{ p[m] = p[m - 1]; m--; }} p[m] = c; }}")
+    for x, o in zip(e.ins, e.outs):
+        body.append(f"for (int k = 0; k < {L}; k++) {w.ref(o)}[r + {st} * k] = {w.at(x, f'r + {st} * p[k]')};")
+    w.body.append(f"  for (int j = 0; j < {len(base)}; j++) {{ {' '.join(body)} }}")
+
+
+def _emit_lu(w: _Writer, e: Eqn) -> None:
+    a = e.ins[0]
+    lu, piv, perm = e.outs
+    *batch, m, n = a.shape
+    if m != n:
+        raise UnsupportedPrimitive("lu", f"of a non-square {m}x{n} matrix")
+    B = int(np.prod(batch, dtype=np.int64))
+    A, LU, P, Q = w.ref(a), w.ref(lu), w.ref(piv), w.ref(perm)
+    # partial pivoting (the first largest |a_ij|, as LAPACK's getrf), the multipliers by the pivot's reciprocal
+    w.body.append(
+        f"  for (int b = 0; b < {B}; b++) {{ double *M = {LU} + b * {n * n}; int64_t *pv = {P} + b * {n}; int64_t *pm = {Q} + b * {n};\n"
+        f"    for (int j = 0; j < {n * n}; j++) M[j] = {A}[b * {n * n} + j];\n"
+        f"    for (int j = 0; j < {n}; j++) pm[j] = j;\n"
+        f"    for (int j = 0; j < {n}; j++) {{\n"
+        f"      int p = j; double best = fabs(M[j * {n} + j]);\n"
+        f"      for (int i = j + 1; i < {n}; i++) if (fabs(M[i * {n} + j]) > best) {{ best = fabs(M[i * {n} + j]); p = i; }}\n"
+        f"      pv[j] = p;\n"
+        f"      if (p != j) {{ for (int k = 0; k < {n}; k++) {{ double t = M[j * {n} + k]; M[j * {n} + k] = M[p * {n} + k]; M[p * {n} + k] = t; }} int64_t t = pm[j]; pm[j] = pm[p]; pm[p] = t; }}\n"
+        f"      if (M[j * {n} + j] != 0.0) {{ double r = 1.0 / M[j * {n} + j]; for (int i = j + 1; i < {n}; i++) M[i * {n} + j] *= r; }}\n"
+        f"      for (int i = j + 1; i < {n}; i++) for (int k = j + 1; k < {n}; k++) M[i * {n} + k] -= M[i * {n} + j] * M[j * {n} + k];\n"
+        f"    }}\n  }}"
+    )
+
+
+def _emit_triangular_solve(w: _Writer, e: Eqn) -> None:
+    a, b = e.ins
+    out = e.outs[0]
+    p = e.params
+    *batch, m, n = b.shape
+    k = a.shape[-1]
+    left, lower, trans, unit = bool(p["left_side"]), bool(p["lower"]), bool(p["transpose_a"]), bool(p["unit_diagonal"])
+    Bn = int(np.prod(batch, dtype=np.int64))
+    A, X = w.ref(a), w.ref(out)
+    ab = "" if len(a.shape) == 2 else f" + b * {k * k}"
+    # op(a)[r][c]
+    T = (lambda r, c: f"Am[({c}) * {k} + ({r})]") if trans else (lambda r, c: f"Am[({r}) * {k} + ({c})]")
+    fwd = lower != trans  # op(a) lower triangular: forward substitution
+    w.loop(out.size, f"{X}[j] = {w.at(b, 'j')};")
+    if left:  # op(a) x = b, x and b m x n: column by column
+        rng = f"for (int i = 0; i < {m}; i++)" if fwd else f"for (int i = {m} - 1; i >= 0; i--)"
+        inner = f"for (int l = 0; l < i; l++)" if fwd else f"for (int l = i + 1; l < {m}; l++)"
+        div = "" if unit else f" s /= {T('i', 'i')};"
+        w.body.append(
+            f"  for (int b = 0; b < {Bn}; b++) {{ const double *Am = {A}{ab}; double *Xm = {X} + b * {m * n};\n"
+            f"    for (int c = 0; c < {n}; c++) {rng} {{ double s = Xm[i * {n} + c]; {inner} s -= {T('i', 'l')} * Xm[l * {n} + c];{div} Xm[i * {n} + c] = s; }}\n  }}"
+        )
+    else:  # x op(a) = b: row by row, op(a)^T x^T = b^T
+        fwd_r = not fwd
+        rng = f"for (int i = 0; i < {n}; i++)" if fwd_r else f"for (int i = {n} - 1; i >= 0; i--)"
+        inner = f"for (int l = 0; l < i; l++)" if fwd_r else f"for (int l = i + 1; l < {n}; l++)"
+        div = "" if unit else f" s /= {T('i', 'i')};"
+        w.body.append(
+            f"  for (int b = 0; b < {Bn}; b++) {{ const double *Am = {A}{ab}; double *Xm = {X} + b * {m * n};\n"
+            f"    for (int r = 0; r < {m}; r++) {rng} {{ double s = Xm[r * {n} + i]; {inner} s -= Xm[r * {n} + l] * {T('l', 'i')};{div} Xm[r * {n} + i] = s; }}\n  }}"
+        )
+
+
+_EMITTERS = {
+    "convert_element_type": _emit_convert,
+    "select_n": _emit_select,
+    "clamp": _emit_clamp,
+    "integer_pow": _emit_integer_pow,
+    "dot_general": _emit_dot,
+    **{k: _emit_reduce for k in _REDUCE},
+    "argmax": _emit_argminmax,
+    "argmin": _emit_argminmax,
+    "cumsum": _emit_cumulative,
+    "cumprod": _emit_cumulative,
+    "cummax": _emit_cumulative,
+    "cummin": _emit_cumulative,
+    "gather": _emit_gather,
+    "scatter": _emit_scatter,
+    "scatter-add": _emit_scatter,
+    "scatter_add": _emit_scatter,
+    "scatter-mul": _emit_scatter,
+    "scatter_mul": _emit_scatter,
+    "dynamic_slice": _emit_dynamic_slice,
+    "dynamic_update_slice": _emit_dynamic_update_slice,
+    "sort": _emit_sort,
+    "lu": _emit_lu,
+    "triangular_solve": _emit_triangular_solve,
+}
+
+
+# -------------------------------------------------------------------------------------- storage
+
+
+class _Pool:
+    def __init__(self):
+        self.free: list[list[int]] = []  # [start, size], sorted
+        self.size = 0
+
+    def take(self, n: int) -> int:
+        n = max(n, 1)
+        for blk in self.free:
+            if blk[1] >= n:
+                s = blk[0]
+                blk[0] += n
+                blk[1] -= n
+                if blk[1] == 0:
+                    self.free.remove(blk)
+                return s
+        if self.free and self.free[-1][0] + self.free[-1][1] == self.size:  # grow the last free block
+            s = self.free.pop()[0]
+            self.size = s + n
+            return s
+        s = self.size
+        self.size += n
+        return s
+
+    def give(self, s: int, n: int) -> None:
+        n = max(n, 1)
+        self.free.append([s, n])
+        self.free.sort()
+        merged: list[list[int]] = []
+        for blk in self.free:
+            if merged and merged[-1][0] + merged[-1][1] == blk[0]:
+                merged[-1][1] += blk[1]
+            else:
+                merged.append(blk)
+        self.free = merged
+
+
+def _allocate(eqns: list[Eqn], outputs: list[Val]) -> tuple[int, int]:
+    end = len(eqns)
+    for i, e in enumerate(eqns):
+        for x in e.ins:
+            r = x.root()
+            r.last_use = max(r.last_use, i)
+        for o in e.outs:
+            r = o.root()
+            r.last_use = max(r.last_use, i)
+    for v in outputs:
+        v.root().last_use = end
+    pools = {"d": _Pool(), "i": _Pool()}
+    dying: dict[int, list[Val]] = {}
+    for i, e in enumerate(eqns):
+        for o in e.outs:
+            if o.base is None and o.const is None and o.arg is None and o.slot is None:
+                o.slot = pools[o.pool].take(o.size)
+                dying.setdefault(o.last_use, []).append(o)
+        for r in dying.pop(i, []):
+            pools[r.pool].give(r.slot, r.size)
+    return pools["d"].size, pools["i"].size
+
+
+# ------------------------------------------------------------------------------------------ entry
+
+
+def emit_function(fun, *example_args, name: str = "step", static_argnums=()) -> CFunction:
+    """C99 source of ``fun`` at the shapes and dtypes of ``example_args`` (pytrees of arrays).
+
+    The function written is ``void name(<inputs>, <outputs>, double *D, int64_t *I)``: one
+    ``const double *`` (floating) or ``const int64_t *`` (integer, boolean) pointer per leaf of the
+    flattened arguments, then one ``double *`` / ``int64_t *`` per leaf of the flattened result, then
+    the caller's work arrays of :attr:`CFunction.n_double` and :attr:`CFunction.n_int` elements.
+    Outputs are written after every input has been read, so an output may share memory with an input
+    of the same size and type (a state updated in place)."""
+    closed = jax.make_jaxpr(fun, static_argnums=static_argnums)(*example_args)
+    flat_args, in_tree = jax.tree_util.tree_flatten(example_args)
+    out_shapes = jax.eval_shape(fun, *example_args)
+    _, out_tree = jax.tree_util.tree_flatten(out_shapes)
+    prog = _Program()
+    ins = []
+    for k, v in enumerate(closed.jaxpr.invars):
+        x = Val(tuple(v.aval.shape), v.aval.dtype, arg=f"in{k}")
+        _pool(x.dtype)
+        ins.append(x)
+    outs = prog.inline(closed.jaxpr, closed.consts, ins)
+    eqns = _dead_code(prog.eqns, outs)
+    for e in eqns:  # views first, so that storage knows who shares a buffer
+        if e.prim in _MOVES and not any(x.const is not None for x in e.ins):
+            _as_view(e, _element_map(e))
+    n_d, n_i = _allocate(eqns, outs)
+
+    w = _Writer(name)
+    counts: dict[str, int] = {}
+    for e in eqns:
+        counts[e.prim] = counts.get(e.prim, 0) + 1
+        _emit_eqn(w, e)
+    # the outputs, after every input was read
+    params = [f"{'const double' if x.pool == 'd' else 'const int64_t'} *in{k}" for k, x in enumerate(ins)]
+    for k, o in enumerate(outs):
+        params.append(f"{'double' if o.pool == 'd' else 'int64_t'} *out{k}")
+    copies = []
+    for k, o in enumerate(outs):
+        if o.size == 0:
+            continue
+        expr = w.at(o, "j")
+        if np.dtype(o.dtype) == np.bool_ and o.const is not None:
+            expr = _lit(int(o.const.reshape(-1)[0]), np.int64) if o.size == 1 else expr
+        stage = f"out{k}_v"
+        ctype = "double" if o.pool == "d" else "int64_t"
+        copies.append((k, o, stage, ctype, expr))
+    # stage every output in locals/work first: an output pointer may alias an input
+    stage_lines, write_lines = [], []
+    for k, o, stage, ctype, expr in copies:
+        if o.const is None and o.root().arg is not None:  # an input passed through: copy via a stack buffer
+            stage_lines.append(f"  {ctype} {stage}[{o.size}]; for (int j = 0; j < {o.size}; j++) {stage}[j] = {expr};")
+            write_lines.append(f"  for (int j = 0; j < {o.size}; j++) out{k}[j] = {stage}[j];")
+        else:
+            write_lines.append(f"  for (int j = 0; j < {o.size}; j++) out{k}[j] = {expr};" if o.size > 1 else f"  out{k}[0] = {expr.replace('[j]', '[0]')};")
+    params += ["double *D", "int64_t *I"]
+    decl = f"void {name}({', '.join(params)})"
+    body = "\n".join(w.body + stage_lines + write_lines)
+    unused = "  " + " ".join(f"(void)in{k};" for k in range(len(ins))) + " (void)D; (void)I;\n"
+    used = set(re.findall(rf"\b{name}_t\d+\b", body))
+    tables = [t for t in w.tables if re.search(rf"\b({name}_t\d+)\[", t).group(1) in used]  # type: ignore[union-attr]
+    source = "\n".join(tables) + ("\n\n" if tables else "") + f"{decl} {{\n{unused}{body}\n}}\n"
+    return CFunction(
+        name=name,
+        declaration=decl + ";",
+        source=source,
+        inputs=[(x.shape, np.dtype(x.dtype)) for x in ins],
+        outputs=[(o.shape, np.dtype(o.dtype)) for o in outs],
+        n_double=n_d,
+        n_int=n_i,
+        in_tree=in_tree,
+        out_tree=out_tree,
+        primitives=counts,
+    )
+
+
+def emit_source(functions: list[CFunction], header: str = "") -> str:
+    """One C99 translation unit holding ``functions`` (and their tables), with the helpers they use."""
+    parts = [header, "#include <math.h>\n#include <stdint.h>\n", _HELPERS]
+    parts += [f.source for f in functions]
+    return "\n".join(p for p in parts if p)
