@@ -16,9 +16,11 @@ import subprocess
 import tempfile
 from pathlib import Path
 
+import jax
 import numpy as np
 
 from ..errors import AnicError
+from .emit import emit_source
 
 __all__ = ["CFLAGS", "CompileError", "cache_dir", "compile_shared", "compiler", "load", "CallableC"]
 
@@ -90,7 +92,7 @@ class CallableC:
     For tests and offline use; a real-time caller uses the generated header instead."""
 
     def __init__(self, fn, source: str | None = None):
-        from_source = source if source is not None else _source_of(fn)
+        from_source = source if source is not None else emit_source([fn])
         self.fn = fn
         self.lib = load(compile_shared(from_source, name=fn.name))
         self.cfun = getattr(self.lib, fn.name)
@@ -99,20 +101,15 @@ class CallableC:
         self._I = np.zeros(max(fn.n_int, 1), dtype=np.int64)
 
     def __call__(self, *args):
-        import jax
-
         leaves = jax.tree_util.tree_leaves(args)
         if len(leaves) != len(self.fn.inputs):
             raise AnicError(f"{self.fn.name}: expected {len(self.fn.inputs)} input arrays, got {len(leaves)}")
-        ins = [np.ascontiguousarray(np.asarray(x), dtype=np.float64 if dt.kind == "f" else np.int64) for x, (_, dt) in zip(leaves, self.fn.inputs)]
+        ins = [
+            np.ascontiguousarray(np.asarray(x), dtype=np.float64 if dt.kind == "f" else np.int64)
+            for x, (_, dt) in zip(leaves, self.fn.inputs)
+        ]
         outs = [np.zeros(shape, dtype=np.float64 if dt.kind == "f" else np.int64) for shape, dt in self.fn.outputs]
         ptrs = [a.ctypes.data_as(ctypes.c_void_p) for a in (*ins, *outs, self._D, self._I)]
         self.cfun(*ptrs)
         res = [o.astype(dt) if dt.kind != "f" else o for o, (_, dt) in zip(outs, self.fn.outputs)]
         return jax.tree_util.tree_unflatten(self.fn.out_tree, res)
-
-
-def _source_of(fn) -> str:
-    from .emit import emit_source
-
-    return emit_source([fn])

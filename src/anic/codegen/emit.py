@@ -167,7 +167,7 @@ class _Program:
 
         def read(a):
             if isinstance(a, jcore.Literal):
-                return _constant(np.asarray(a.val, dtype=a.aval.dtype))
+                return _constant(np.asarray(a.val, dtype=a.aval.dtype))  # type: ignore[attr-defined]
             return env[a]
 
         for v, c in zip(jaxpr.constvars, consts):
@@ -207,8 +207,13 @@ class _Program:
                 k = int(np.clip(index.const, 0, len(branches) - 1))
                 sub, consts = _jaxpr_of(branches[k])
                 return self.inline(sub, consts, ops)
-            results = [self.inline(*_jaxpr_of(b), ops) for b in branches]
-            idx = self.add("clamp", [_constant(np.asarray(0, index.dtype)), index, _constant(np.asarray(len(branches) - 1, index.dtype))], [index], {})
+            results = []
+            for b in branches:
+                sub, consts = _jaxpr_of(b)
+                results.append(self.inline(sub, consts, ops))
+            idx = self.add(
+                "clamp", [_constant(np.asarray(0, index.dtype)), index, _constant(np.asarray(len(branches) - 1, index.dtype))], [index], {}
+            )
             return [self.add("select_n", [idx[0], *outs], [outs[0]], {})[0] for outs in zip(*results)]
         if name in ("while", "scan"):
             raise UnsupportedPrimitive(name, "loops are not emitted; unroll it with a Python loop or lax.fori_loop(..., unroll=True)")
@@ -272,7 +277,7 @@ def _as_view(e: Eqn, maps) -> bool:
     """Make each output of a move equation a view of its input where it is one contiguous run of it
     in order (and of the same pool); True if all outputs became views."""
     starts = np.cumsum([0] + [x.size for x in e.ins])
-    views = []
+    views: list[tuple[Val, int] | None] = []
     for out, m in zip(e.outs, maps):
         if out.size == 0:
             views.append(None)
@@ -356,7 +361,14 @@ _BINARY = {
     "gt": "({0} > {1})",
     "ge": "({0} >= {1})",
 }
-_BINARY_F = {"max": "anic_fmax({0}, {1})", "min": "anic_fmin({0}, {1})", "pow": "pow({0}, {1})", "atan2": "atan2({0}, {1})", "rem": "fmod({0}, {1})", "nextafter": "nextafter({0}, {1})"}
+_BINARY_F = {
+    "max": "anic_fmax({0}, {1})",
+    "min": "anic_fmin({0}, {1})",
+    "pow": "pow({0}, {1})",
+    "atan2": "atan2({0}, {1})",
+    "rem": "fmod({0}, {1})",
+    "nextafter": "nextafter({0}, {1})",
+}
 _BINARY_I = {
     "max": "({0} > {1} ? {0} : {1})",
     "min": "({0} < {1} ? {0} : {1})",
@@ -420,6 +432,7 @@ class _Writer:
         if r.arg is not None:
             return r.arg if off == 0 else f"({r.arg} + {off})"
         pool = "D" if r.pool == "d" else "I"
+        assert r.slot is not None, "a value used before its storage was assigned"
         return f"({pool} + {r.slot + off})"
 
     def at(self, v: Val, i: str) -> str:
@@ -440,7 +453,9 @@ class _Writer:
             return
         dims = [int(n) for n in out.shape]
         if any(len(x.shape) != len(dims) for x in operands if x.size > 1):
-            raise UnsupportedPrimitive("broadcast", f"operands of ranks {[len(x.shape) for x in operands]} for an output of rank {len(dims)}")
+            raise UnsupportedPrimitive(
+                "broadcast", f"operands of ranks {[len(x.shape) for x in operands]} for an output of rank {len(dims)}"
+            )
         # per axis: which operands broadcast along it (merge neighbouring axes with the same pattern)
         pat = [tuple(x.size > 1 and int(x.shape[k]) == 1 for x in operands) for k in range(len(dims))]
         groups: list[list[int]] = []
@@ -478,7 +493,7 @@ class _Writer:
 
 def _emit_eqn(w: _Writer, e: Eqn) -> None:
     name = e.prim
-    out = e.outs[0] if e.outs else None
+    out = e.outs[0]
     fn = _EMITTERS.get(name)
     if fn is not None:
         fn(w, e)
@@ -550,7 +565,9 @@ def _convert_expr(src, dst, a: str) -> str:
     if dst == np.bool_:
         return f"({a} != 0)"
     if src.kind == "f":  # saturating, NaN -> 0 (XLA's conversion)
-        lo, hi = (-9223372036854775808.0, 9223372036854774784.0) if dst.itemsize == 8 else (float(np.iinfo(dst).min), float(np.iinfo(dst).max))
+        lo, hi = (
+            (-9223372036854775808.0, 9223372036854774784.0) if dst.itemsize == 8 else (float(np.iinfo(dst).min), float(np.iinfo(dst).max))
+        )
         return f"anic_f2i({a}, {lo!r}, {hi!r})"
     if dst.itemsize < 8:
         return f"(int64_t)({'' if dst.kind == 'i' else 'u'}int{8 * dst.itemsize}_t){a}"
@@ -630,8 +647,8 @@ def _emit_dot(w: _Writer, e: Eqn) -> None:
     if L is None or R is None:  # a scalar constant operand: materialise
         raise UnsupportedPrimitive("dot_general", "with a scalar constant operand")
     if len(la) * len(lk) <= 64:  # small: straight-line sums
-        for o, (a, b) in enumerate(zip(la, ra)):
-            terms = " + ".join(f"{L}[{a + p}] * {R}[{b + q}]" for p, q in zip(lk, rk))
+        for o, (oa, ob) in enumerate(zip(la, ra)):
+            terms = " + ".join(f"{L}[{oa + p}] * {R}[{ob + q}]" for p, q in zip(lk, rk))
             w.body.append(f"  {O}[{o}] = {terms};")
         return
     tla, tra, tlk, trk = w.table(la), w.table(ra), w.table(lk), w.table(rk)
@@ -684,7 +701,9 @@ def _emit_reduce(w: _Writer, e: Eqn) -> None:
     ctype = "double" if out.pool == "d" else "int64_t"
     tb, tr = w.table(base), w.table(red)
     step = expr.format(s="s", v=f"{X}[{tb}[j] + {tr}[k]]")
-    w.body.append(f"  for (int j = 0; j < {len(base)}; j++) {{ {ctype} s = {X}[{tb}[j] + {tr}[0]]; for (int k = 1; k < {len(red)}; k++) s = {step}; {O}[j] = s; }}")
+    w.body.append(
+        f"  for (int j = 0; j < {len(base)}; j++) {{ {ctype} s = {X}[{tb}[j] + {tr}[0]]; for (int k = 1; k < {len(red)}; k++) s = {step}; {O}[j] = s; }}"
+    )
 
 
 def _emit_argminmax(w: _Writer, e: Eqn) -> None:
@@ -707,7 +726,9 @@ def _emit_cumulative(w: _Writer, e: Eqn) -> None:
     axis, reverse = int(e.params["axis"]), bool(e.params["reverse"])
     op = {"cumsum": "{s} + {v}", "cumprod": "{s} * {v}", "cummax": "anic_fmax({s}, {v})", "cummin": "anic_fmin({s}, {v})"}[e.prim]
     if x.pool == "i":
-        op = {"cumsum": "{s} + {v}", "cumprod": "{s} * {v}", "cummax": "({s} > {v} ? {s} : {v})", "cummin": "({s} < {v} ? {s} : {v})"}[e.prim]
+        op = {"cumsum": "{s} + {v}", "cumprod": "{s} * {v}", "cummax": "({s} > {v} ? {s} : {v})", "cummin": "({s} < {v} ? {s} : {v})"}[
+            e.prim
+        ]
     base, red = _reduce_tables(x, (axis,))
     if reverse:
         red = red[::-1]
@@ -770,7 +791,13 @@ def _emit_scatter(w: _Writer, e: Eqn) -> None:
     dn = e.params["dimension_numbers"]
     if dn.operand_batching_dims:
         raise UnsupportedPrimitive(e.prim, "with operand batching dimensions")
-    combine = {"scatter": "{v}", "scatter-add": "{o} + {v}", "scatter_add": "{o} + {v}", "scatter-mul": "{o} * {v}", "scatter_mul": "{o} * {v}"}
+    combine = {
+        "scatter": "{v}",
+        "scatter-add": "{o} + {v}",
+        "scatter_add": "{o} + {v}",
+        "scatter-mul": "{o} * {v}",
+        "scatter_mul": "{o} * {v}",
+    }
     if e.prim not in combine:
         raise UnsupportedPrimitive(e.prim)
     O = w.ref(out)
@@ -814,7 +841,9 @@ def _emit_dynamic_slice(w: _Writer, e: Eqn) -> None:
         a = w.at(s, "0")
         parts.append(f"({ost[d]} * ((int64_t)({a}) < 0 ? 0 : ((int64_t)({a}) > {lim} ? {lim} : (int64_t)({a}))))")
     tr = w.table(rel)
-    w.body.append(f"  {{ int64_t f0 = {' + '.join(parts) or '0'}; for (int j = 0; j < {out.size}; j++) {w.ref(out)}[j] = {w.at(op, f'f0 + {tr}[j]')}; }}")
+    w.body.append(
+        f"  {{ int64_t f0 = {' + '.join(parts) or '0'}; for (int j = 0; j < {out.size}; j++) {w.ref(out)}[j] = {w.at(op, f'f0 + {tr}[j]')}; }}"
+    )
 
 
 def _emit_dynamic_update_slice(w: _Writer, e: Eqn) -> None:
@@ -830,7 +859,9 @@ def _emit_dynamic_update_slice(w: _Writer, e: Eqn) -> None:
         a = w.at(s, "0")
         parts.append(f"({ost[d]} * ((int64_t)({a}) < 0 ? 0 : ((int64_t)({a}) > {lim} ? {lim} : (int64_t)({a}))))")
     tr = w.table(rel)
-    w.body.append(f"  {{ int64_t f0 = {' + '.join(parts) or '0'}; for (int j = 0; j < {upd.size}; j++) {O}[f0 + {tr}[j]] = {w.at(upd, 'j')}; }}")
+    w.body.append(
+        f"  {{ int64_t f0 = {' + '.join(parts) or '0'}; for (int j = 0; j < {upd.size}; j++) {O}[f0 + {tr}[j]] = {w.at(upd, 'j')}; }}"
+    )
 
 
 def _emit_sort(w: _Writer, e: Eqn) -> None:
@@ -846,7 +877,9 @@ def _emit_sort(w: _Writer, e: Eqn) -> None:
         for k in keys:
             A, B = w.at(k, f"r + {a}"), w.at(k, f"r + {b}")
             if k.pool == "d":
-                terms.append((f"(({A}) < ({B}) || (({B}) != ({B}) && ({A}) == ({A})))", f"(({A}) == ({B}) || (({A}) != ({A}) && ({B}) != ({B})))"))
+                terms.append(
+                    (f"(({A}) < ({B}) || (({B}) != ({B}) && ({A}) == ({A})))", f"(({A}) == ({B}) || (({A}) != ({A}) && ({B}) != ({B})))")
+                )
             else:
                 terms.append((f"({A} < {B})", f"({A} == {B})"))
         expr = terms[-1][0]
@@ -857,7 +890,9 @@ def _emit_sort(w: _Writer, e: Eqn) -> None:
     st = _strides(x0.shape)[dim]
     tb = w.table(base)
     body = [f"int p[{L}]; for (int k = 0; k < {L}; k++) p[k] = k; int64_t r = {tb}[j];"]
-    body.append(f"for (int k = 1; k < {L}; k++) {{ int c = p[k]; int m = k; while (m > 0 && {less(f'{st} * c', f'{st} * p[m - 1]')}) {{ p[m] = p[m - 1]; m--; }} p[m] = c; }}")
+    body.append(
+        f"for (int k = 1; k < {L}; k++) {{ int c = p[k]; int m = k; while (m > 0 && {less(f'{st} * c', f'{st} * p[m - 1]')}) {{ p[m] = p[m - 1]; m--; }} p[m] = c; }}"
+    )
     for x, o in zip(e.ins, e.outs):
         body.append(f"for (int k = 0; k < {L}; k++) {w.ref(o)}[r + {st} * k] = {w.at(x, f'r + {st} * p[k]')};")
     w.body.append(f"  for (int j = 0; j < {len(base)}; j++) {{ {' '.join(body)} }}")
@@ -903,7 +938,7 @@ def _emit_triangular_solve(w: _Writer, e: Eqn) -> None:
     w.loop(out.size, f"{X}[j] = {w.at(b, 'j')};")
     if left:  # op(a) x = b, x and b m x n: column by column
         rng = f"for (int i = 0; i < {m}; i++)" if fwd else f"for (int i = {m} - 1; i >= 0; i--)"
-        inner = f"for (int l = 0; l < i; l++)" if fwd else f"for (int l = i + 1; l < {m}; l++)"
+        inner = "for (int l = 0; l < i; l++)" if fwd else f"for (int l = i + 1; l < {m}; l++)"
         div = "" if unit else f" s /= {T('i', 'i')};"
         w.body.append(
             f"  for (int b = 0; b < {Bn}; b++) {{ const double *Am = {A}{ab}; double *Xm = {X} + b * {m * n};\n"
@@ -912,7 +947,7 @@ def _emit_triangular_solve(w: _Writer, e: Eqn) -> None:
     else:  # x op(a) = b: row by row, op(a)^T x^T = b^T
         fwd_r = not fwd
         rng = f"for (int i = 0; i < {n}; i++)" if fwd_r else f"for (int i = {n} - 1; i >= 0; i--)"
-        inner = f"for (int l = 0; l < i; l++)" if fwd_r else f"for (int l = i + 1; l < {n}; l++)"
+        inner = "for (int l = 0; l < i; l++)" if fwd_r else f"for (int l = i + 1; l < {n}; l++)"
         div = "" if unit else f" s /= {T('i', 'i')};"
         w.body.append(
             f"  for (int b = 0; b < {Bn}; b++) {{ const double *Am = {A}{ab}; double *Xm = {X} + b * {m * n};\n"
@@ -1005,6 +1040,7 @@ def _allocate(eqns: list[Eqn], outputs: list[Val]) -> tuple[int, int]:
                 o.slot = pools[o.pool].take(o.size)
                 dying.setdefault(o.last_use, []).append(o)
         for r in dying.pop(i, []):
+            assert r.slot is not None
             pools[r.pool].give(r.slot, r.size)
     return pools["d"].size, pools["i"].size
 
@@ -1064,7 +1100,11 @@ def emit_function(fun, *example_args, name: str = "step", static_argnums=()) -> 
             stage_lines.append(f"  {ctype} {stage}[{o.size}]; for (int j = 0; j < {o.size}; j++) {stage}[j] = {expr};")
             write_lines.append(f"  for (int j = 0; j < {o.size}; j++) out{k}[j] = {stage}[j];")
         else:
-            write_lines.append(f"  for (int j = 0; j < {o.size}; j++) out{k}[j] = {expr};" if o.size > 1 else f"  out{k}[0] = {expr.replace('[j]', '[0]')};")
+            write_lines.append(
+                f"  for (int j = 0; j < {o.size}; j++) out{k}[j] = {expr};"
+                if o.size > 1
+                else f"  out{k}[0] = {expr.replace('[j]', '[0]')};"
+            )
     params += ["double *D", "int64_t *I"]
     decl = f"void {name}({', '.join(params)})"
     body = "\n".join(w.body + stage_lines + write_lines)
