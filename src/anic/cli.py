@@ -9,6 +9,7 @@
     anic tune PRESET|FILE.toml [--minutes M | --generations G] [--population P] [--draws K] [--heldout M]
               [--controller NAME] [--seed S] [--out DIR] [--devices D] [--set KEY=VALUE]... [--no-figures]
     anic report DIR [--out FILE.html]
+    anic export PRESET|FILE.toml [--out DIR] [--prefix P] [--variant ...] [--set KEY=VALUE]...
     anic presets
 
 ``--report`` on run, compare, montecarlo and tune also writes DIR/report.html (:func:`anic.write_report`).
@@ -35,6 +36,7 @@ import jax
 from ._setup import configure
 from ._version import __version__
 from .errors import AnicError, ArgumentError
+from .export import export_c
 from .report import write_report
 from .results.montecarlo_report import summary_markdown
 from .results.rundir import write
@@ -235,6 +237,19 @@ def cmd_config(a) -> int:
     return 0
 
 
+def cmd_export(a) -> int:
+    out = Path(a.out or f"out/export_{Path(a.scenario).stem}")
+    export_c(a.scenario, out, prefix=a.prefix, overrides=_overrides(a.set), variant=a.variant)
+    _log(f"wrote {out}/{a.prefix}.h, {a.prefix}.c, {a.prefix}.hpp, bench.c, Makefile, README.md, scenario.toml (`make -C {out}` builds it)")
+    return 0
+
+
+def _args_export(ex: argparse.ArgumentParser) -> None:
+    scenario_args(ex)
+    ex.add_argument("--out", help="output directory (default: out/export_<scenario>)")
+    ex.add_argument("--prefix", default="anic", help="name of the files and the C functions: P.h, P_step (default anic)")
+
+
 def cmd_report(a) -> int:
     path = write_report(a.dir, a.out)
     _log(f"wrote {path} (open it in a browser; self-contained)")
@@ -393,6 +408,11 @@ COMMANDS: dict[str, Command] = {
     ),
     "config": Command("print the fully resolved scenario as TOML (every key, units in comments)", scenario_args, cmd_config),
     "report": Command("write one self-contained HTML page of a run, comparison, study or tuning directory", _args_report, cmd_report),
+    "export": Command(
+        "write the real-time controller as C99 (+ a C++ wrapper, a benchmark, a Makefile) for a robot's loop (docs/realtime.md)",
+        _args_export,
+        cmd_export,
+    ),
     "presets": Command("list the presets", lambda sp: None, cmd_presets),
 }
 

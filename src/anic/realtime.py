@@ -74,6 +74,8 @@ class RealtimeController:
         variant: str | None = None,
         backend: str = "jax",
     ):
+        if backend not in ("jax", "c"):
+            raise ArgumentError("backend", f"expected 'jax' or 'c', got {backend!r}")
         configure()
         if isinstance(source, Model):
             self.model = source
@@ -88,10 +90,8 @@ class RealtimeController:
         self.info_keys = sample.info_keys
         if backend == "jax":
             self._backend: Any = _JaxBackend(sample)
-        elif backend == "c":
-            self._backend = CBackend(m, sample)
         else:
-            raise ArgumentError("backend", f"expected 'jax' or 'c', got {backend!r}")
+            self._backend = CBackend(m, sample)
         self.backend = backend
         self.reset()
 

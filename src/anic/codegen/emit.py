@@ -147,6 +147,7 @@ _MOVES = {
     "pad",
     "split",
     "stack",
+    "tile",
 }
 
 
