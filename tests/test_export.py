@@ -67,23 +67,87 @@ def test_replaying_a_run_through_the_c_step_gives_the_jax_voltages(name, overrid
     assert np.array_equal(bad_c, bad_jax) and not bad_c.any()
 
 
+#: the presets of issue 30's point 3 and a baseline
+PRESETS_50S = [
+    ("case1", None),
+    ("case3", None),
+    ("case1_realistic", None),
+    ("puma3", None),
+    ("panda", None),
+    ("planar3", None),
+    ("case1", {"controller.kind": "impedance_ct"}),  # a baseline: the measured current, its own law
+]
+#: where a free replay stays equal: the recorded measurements do not answer the voltages, and on these
+#: arms that open loop amplifies a rounding difference (two XLA compilations of the same JAX step
+#: part the same way: test_a_free_replay_parts_the_jax_backend_from_itself_as_much)
+WELL_POSED = {"case1", "case3", "case1_realistic"}
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize(
-    "name, overrides",
-    [
-        ("case1", None),
-        ("case3", None),
-        ("case1_realistic", None),
-        ("puma3", None),
-        ("panda", None),
-        ("planar3", None),
-        ("case1", {"controller.kind": "impedance_ct"}),  # a baseline: the measured current, its own law
-    ],
-)
+@pytest.mark.parametrize("name, overrides", PRESETS_50S)
+def test_every_sample_of_a_50_s_run_gives_the_jax_voltages_and_state(name, overrides):
+    """Every sample of a recorded 50 s run, from the JAX step's own state at that sample: the C step
+    gives its voltages and next state to 1e-9 (of the peak voltage; of each state component's peak
+    over the run: a component such as the difference quotient ṡ ≈ (s − s_prev)/dt carries the rounding
+    of s times 1/dt, in either backend)."""
+    m = anic.build(anic.resolve(name, overrides))
+    sig = jax.tree_util.tree_map(np.asarray, anic.simulate(m)[0])
+    sample = sample_function(m)
+    inputs = (np.arange(len(sig["q"]), dtype=np.int64), sig["q"], sig["F_meas"], sig["i"])
+
+    def body(carry, inp):
+        x2, mon2, u, bad, _, _ = sample.step(*carry, *inp)
+        return (x2, mon2, bad), (carry[0], jnp.stack(carry[1]), carry[2], u, x2)
+
+    segment = jax.jit(lambda c, xs: jax.lax.scan(body, c, xs))
+    ctrl = anic.RealtimeController(m, backend="c")
+    be, nx = ctrl._backend, ctrl._backend.prog.nx
+    carry = (jnp.asarray(sample.x0), Monitor.zero(), jnp.bool_(False))
+    u_peak, u_err = 0.0, 0.0
+    x_peak, x_err = np.zeros(nx), np.zeros(nx)
+    for start in range(0, len(inputs[0]), 5000):
+        carry, (x, mon, failed, u, x2) = segment(carry, tuple(a[start : start + 5000] for a in inputs))
+        x, mon, failed, u, x2 = (np.asarray(v) for v in (x, mon, failed, u, x2))
+        u_c, x_c = np.empty_like(u), np.empty_like(x2)
+        for j in range(len(u)):
+            be._state[:nx], be._state[nx : nx + 3] = x[j], mon[j]
+            be._ints[:2] = int(failed[j]), start + j
+            u_c[j] = be.step(inputs[1][start + j], inputs[2][start + j], inputs[3][start + j])[0]
+            x_c[j] = be.x
+        u_peak = max(u_peak, float(np.max(np.abs(u))))
+        u_err = max(u_err, float(np.max(np.abs(u_c - u))))
+        x_peak = np.maximum(x_peak, np.max(np.abs(x2), axis=0))
+        x_err = np.maximum(x_err, np.max(np.abs(x_c - x2), axis=0))
+    worst = float(np.max(x_err / (x_peak + 1e-12)))
+    assert u_err <= RTOL_U * u_peak and worst <= 1e-9, (name, overrides, u_err / u_peak, worst)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name, overrides", [p for p in PRESETS_50S if p[0] in WELL_POSED or p[1]])
 def test_replaying_a_50_s_run_through_the_c_step_gives_the_jax_voltages(name, overrides):
     u_jax, u_c, bad_jax, bad_c = _replay(name, overrides)
     assert np.max(np.abs(u_c - u_jax)) <= RTOL_U * np.max(np.abs(u_jax)), (name, overrides)
     assert np.array_equal(bad_c, bad_jax)
+
+
+@pytest.mark.slow
+def test_a_free_replay_parts_the_jax_backend_from_itself_as_much():
+    """puma3's recorded measurements replayed for 12 s: from the table's touch at ~10 s the open loop
+    amplifies rounding, so the JAX backend (one compiled sample per call) and the JAX step compiled in
+    a scan part as the C step and the scan do, at the same samples: a property of the replay, not of C."""
+    m = anic.build(anic.resolve("puma3", {"simulation.duration": 12.0}))
+    sig = jax.tree_util.tree_map(np.asarray, anic.simulate(m)[0])
+    q, F = sig["q"], sig["F_meas"]
+    jx, c = anic.RealtimeController(m), anic.RealtimeController(m, backend="c")
+    u_jx = np.array([jx.step(q[k], F[k]) for k in range(len(q))])
+    u_c = np.array([c.step(q[k], F[k]) for k in range(len(q))])
+    u_scan, _, _, _ = _replay("puma3", {"simulation.duration": 12.0})
+    peak = np.max(np.abs(u_scan))
+    e_c = np.max(np.abs(u_c - u_scan), axis=1) / peak
+    e_jx = np.max(np.abs(u_jx - u_scan), axis=1) / peak
+    assert e_c[:9000].max() <= RTOL_U and e_jx[:9000].max() <= RTOL_U  # before the touch: equal
+    part_c, part_jx = int(np.argmax(e_c > 1e-10)), int(np.argmax(e_jx > 1e-10))
+    assert e_jx.max() > 1e-9 and abs(part_c - part_jx) < 100  # both part, within 0.1 s of each other
 
 
 @pytest.mark.slow
