@@ -937,6 +937,26 @@ def _emit_triangular_solve(w: _Writer, e: Eqn) -> None:
     T = (lambda r, c: f"Am[({c}) * {k} + ({r})]") if trans else (lambda r, c: f"Am[({r}) * {k} + ({c})]")
     fwd = lower != trans  # op(a) lower triangular: forward substitution
     w.loop(out.size, f"{X}[j] = {w.at(b, 'j')};")
+    if Bn == 1 and m * n <= 64:  # small: straight-line substitution, the same order of operations
+        t = (lambda r, c: f"{A}[{c * k + r}]") if trans else (lambda r, c: f"{A}[{r * k + c}]")
+        if left:
+            order, dim = (range(m) if fwd else range(m - 1, -1, -1)), m
+            for c in range(n):
+                for i in order:
+                    ls = range(i) if fwd else range(i + 1, dim)
+                    terms = "".join(f" - {t(i, l)} * {X}[{l * n + c}]" for l in ls)
+                    rhs = f"({X}[{i * n + c}]{terms})" + ("" if unit else f" / {t(i, i)}")
+                    w.body.append(f"  {X}[{i * n + c}] = {rhs};")
+        else:
+            fwd_r = not fwd
+            order = range(n) if fwd_r else range(n - 1, -1, -1)
+            for r in range(m):
+                for i in order:
+                    ls = range(i) if fwd_r else range(i + 1, n)
+                    terms = "".join(f" - {X}[{r * n + l}] * {t(l, i)}" for l in ls)
+                    rhs = f"({X}[{r * n + i}]{terms})" + ("" if unit else f" / {t(i, i)}")
+                    w.body.append(f"  {X}[{r * n + i}] = {rhs};")
+        return
     if left:  # op(a) x = b, x and b m x n: column by column
         rng = f"for (int i = 0; i < {m}; i++)" if fwd else f"for (int i = {m} - 1; i >= 0; i--)"
         inner = "for (int l = 0; l < i; l++)" if fwd else f"for (int l = i + 1; l < {m}; l++)"
@@ -1079,7 +1099,11 @@ def emit_function(fun, *example_args, name: str = "step", static_argnums=()) -> 
     counts: dict[str, int] = {}
     for e in eqns:
         counts[e.prim] = counts.get(e.prim, 0) + 1
+        n_before = len(w.body)
         _emit_eqn(w, e)
+        if len(w.body) > n_before:  # name what each statement computes (for a reader, a profiler)
+            shapes = ", ".join("x".join(map(str, o.shape)) or "scalar" for o in e.outs)
+            w.body[n_before] += f" /* {e.prim} -> {shapes} */"
     # the outputs, after every input was read
     params = [f"{'const double' if x.pool == 'd' else 'const int64_t'} *in{k}" for k, x in enumerate(ins)]
     for k, o in enumerate(outs):
