@@ -119,6 +119,7 @@ def test_every_sample_of_a_50_s_run_gives_the_jax_voltages_and_state(name, overr
         x_peak = np.maximum(x_peak, np.max(np.abs(x2), axis=0))
         x_err = np.maximum(x_err, np.max(np.abs(x_c - x2), axis=0))
     worst = float(np.max(x_err / (x_peak + 1e-12)))
+    print(f"{name} {overrides}: u error {u_err / u_peak:.1e} of the peak, state error {worst:.1e} of a component's peak")
     assert u_err <= RTOL_U * u_peak and worst <= 1e-9, (name, overrides, u_err / u_peak, worst)
 
 
@@ -132,8 +133,8 @@ def test_replaying_a_50_s_run_through_the_c_step_gives_the_jax_voltages(name, ov
 
 @pytest.mark.slow
 def test_a_free_replay_parts_the_jax_backend_from_itself_as_much():
-    """puma3's recorded measurements replayed for 12 s: from the table's touch at ~10 s the open loop
-    amplifies rounding, so the JAX backend (one compiled sample per call) and the JAX step compiled in
+    """puma3's recorded measurements replayed for 12 s: from about 10 s on the open loop amplifies
+    rounding, so the JAX backend (one compiled sample per call) and the JAX step compiled in
     a scan part as the C step and the scan do, at the same samples: a property of the replay, not of C."""
     m = anic.build(anic.resolve("puma3", {"simulation.duration": 12.0}))
     sig = jax.tree_util.tree_map(np.asarray, anic.simulate(m)[0])
@@ -145,7 +146,7 @@ def test_a_free_replay_parts_the_jax_backend_from_itself_as_much():
     peak = np.max(np.abs(u_scan))
     e_c = np.max(np.abs(u_c - u_scan), axis=1) / peak
     e_jx = np.max(np.abs(u_jx - u_scan), axis=1) / peak
-    assert e_c[:9000].max() <= RTOL_U and e_jx[:9000].max() <= RTOL_U  # before the touch: equal
+    assert e_c[:9000].max() <= RTOL_U and e_jx[:9000].max() <= RTOL_U  # the first 9 s: equal
     part_c, part_jx = int(np.argmax(e_c > 1e-10)), int(np.argmax(e_jx > 1e-10))
     assert e_jx.max() > 1e-9 and abs(part_c - part_jx) < 100  # both part, within 0.1 s of each other
 
