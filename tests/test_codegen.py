@@ -64,6 +64,8 @@ def _indexing(x, v, i):
         jnp.take(v, i + 10, mode="clip"),
         jnp.sort(v),
         jnp.argsort(-v),
+        v.at[i + 2].get(mode="fill", fill_value=-7.0),  # out of bounds: the fill value
+        v.at[i + 2].set(5.0),  # out of bounds: dropped
     )
 
 
@@ -77,6 +79,8 @@ def _linear_algebra(a, v):
         jax.lax.linalg.triangular_solve(jnp.triu(a), a, left_side=False, lower=False),
         jnp.linalg.inv(a),
         jnp.linalg.det(a),
+        jnp.linalg.solve(a[jnp.array([2, 0, 3, 1])], v),
+        *jax.lax.linalg.lu(a[jnp.array([2, 0, 3, 1])] - 3.0),  # the factors, the pivots, the permutation
     )
 
 

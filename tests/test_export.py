@@ -263,3 +263,22 @@ def test_bad_backend_and_prefix_are_errors_naming_them(tmp_path, capsys):
     assert main(["export", "case1", "--out", str(tmp_path / "x"), "--prefix", "class"]) == 2
     assert "keyword" in capsys.readouterr().err
     assert main(["export", "case1", "--out", str(tmp_path / "y"), "--set", "controller.kind=pid"]) == 2
+
+
+@pytest.mark.parametrize("kind", list(anic.CONTROLLERS))
+def test_every_controller_kind_exports_and_steps_as_in_jax(kind):
+    """Each registered controller kind (its observer included) through 1.5 s of a held pose with a
+    contact force: the C backend's voltages are the JAX backend's to 1e-9 of their peak."""
+    cfg = anic.resolve("case1", {"controller.kind": kind})
+    jx, c = anic.RealtimeController(cfg), anic.RealtimeController(cfg, backend="c")
+    q = np.asarray(jx.model.q0) + 0.02
+    cur = np.array([0.3, -0.2]) if jx.model.measured_current else None
+    u_j, u_c = [], []
+    for k in range(1500):
+        F = [5.0 * (k > 700), 0.0]
+        u_j.append(jx.step(q, F, cur))
+        u_c.append(c.step(q, F, cur))
+    u_j, u_c = np.array(u_j), np.array(u_c)
+    assert np.max(np.abs(u_j)) > 0.1
+    assert np.max(np.abs(u_c - u_j)) <= RTOL_U * np.max(np.abs(u_j)), kind
+    assert c.healthy == jx.healthy and c.failure == jx.failure
