@@ -107,7 +107,35 @@ def _moves(x, v):
     )
 
 
+def _random_and_loops(key_data, v):
+    key = jax.random.wrap_key_data(key_data)
+    k1, k2 = jax.random.split(jax.random.fold_in(key, 7))
+
+    def body(c, x):
+        c = c * 0.9 + jnp.sin(x)
+        return c, c.sum()
+
+    c, ys = jax.lax.scan(body, v, jnp.stack([v, 2 * v, -v]))
+    c2, ys2 = jax.lax.scan(lambda c, x: (c[::-1] + x, c[0]), v, v, reverse=True)
+    bits = jax.random.bits(k2, (3,), jnp.uint32)
+    u = (bits >> 3) ^ (bits << 5)  # uint32 wrap-around
+    return (
+        jax.random.normal(k1, (5,)),
+        jax.random.uniform(k2, (2, 3)),
+        jax.lax.erf_inv(jnp.array([-0.999999, -0.3, 0.0, 0.5, 0.9999999999])),
+        c,
+        ys,
+        c2,
+        ys2,
+        bits,
+        u,
+        jnp.round(v * 3.3),
+        jnp.round(jnp.array([0.5, 1.5, -2.5]), 0),
+    )
+
+
 CASES = {
+    "random_and_loops": (_random_and_loops, (np.array([0, 42], dtype=np.uint32), V)),
     "elementwise": (_elementwise, (X, V)),
     "integers": (_integers, (X, IDX)),
     "reductions": (_reductions, (X,)),
@@ -134,6 +162,49 @@ def test_the_c_computes_what_xla_computes(case):
             np.testing.assert_allclose(g, w, rtol=1e-12, atol=1e-12 * max(1.0, float(np.max(np.abs(w)))), err_msg=case)
         else:
             np.testing.assert_array_equal(g, w, err_msg=case)
+
+
+@jax.jit
+def _kin(q, k):
+    """A sub-program large enough to share (>= SHARE_MIN_EQNS): a chain, an integer and a boolean."""
+    c, s = jnp.cos(q), jnp.sin(q)
+    x = q
+    for j in range(8):
+        x = c * x - s * jnp.roll(x, 1) + 0.1 * j
+    return x, k + 1, x > 0, q  # the last: an input passed through
+
+
+@jax.jit
+def _dyn(q, k):
+    a, k1, b, q_ = _kin(q, k)  # a shared call inside a shared function
+    a2, _, _, _ = _kin(a, k1)
+    return jnp.where(b, a2, -a2) + q_, k1
+
+
+def _shared_calls(q, k):
+    y1, k1 = _dyn(q, k)
+    y2, _ = _dyn(2 * q, k1)
+    y3, _ = _dyn(q, k)  # the same call on the same values: made once
+    y4, _ = _dyn(jnp.ones(4), k)  # a constant argument: inlined
+    c, ys = jax.lax.scan(lambda c, x: (_dyn(c, k)[0] * 0.5 + x, _kin(c, k)[2]), q, jnp.stack([q, -q]))
+    return y1, y2, y3, y4, k1, c, ys
+
+
+def test_a_sub_program_called_from_several_places_is_one_shared_function():
+    """``share=True``: each jitted sub-program with several call sites is written once (nested, inside
+    a loop, with integer and boolean values) and computes what the inlined C and XLA compute."""
+    k = np.array([3], dtype=np.int32)
+    inline = emit_function(_shared_calls, V, k, name="t_inline")
+    fn = emit_function(_shared_calls, V, k, name="t_shared", share=True)
+    assert fn.source.count("static void t_shared_f") == 2  # _dyn and _kin, once each
+    # the top: _dyn twice (the repeat reuses the first, the constant one is inlined), the loop: _dyn and _kin,
+    # inside _dyn: _kin twice
+    assert fn.primitives["call"] == 2 + 2 + 2
+    assert len(fn.source) < 0.7 * len(inline.source)
+    got = jax.tree_util.tree_leaves(CallableC(fn)(V, k))
+    for g, i, w in zip(got, jax.tree_util.tree_leaves(CallableC(inline)(V, k)), jax.tree_util.tree_leaves(jax.jit(_shared_calls)(V, k))):
+        np.testing.assert_array_equal(g, i)  # the same operations in the same order
+        np.testing.assert_allclose(g, np.asarray(w), rtol=1e-12, atol=1e-12)
 
 
 def test_a_state_updated_in_place_reads_every_input_first():
@@ -169,7 +240,7 @@ def test_work_arrays_are_reused_once_a_value_is_dead():
     "fun, name",
     [
         (lambda v: jax.lax.while_loop(lambda c: c[0] < 3.0, lambda c: c + 1.0, v), "while"),
-        (lambda v: jax.lax.erf_inv(v / 10.0), "erf_inv"),
+        (lambda v: jax.lax.top_k(v, 2)[0], "top_k"),
     ],
 )
 def test_an_unknown_primitive_is_an_error_naming_it(fun, name):

@@ -7,6 +7,8 @@
   :meth:`anic.RealtimeController.step`. ``err.name`` names it.
 - :class:`RobotModelError`: a robot model fails a property of :func:`anic.check_robot`
   (M(q) symmetric positive definite, Ṁ − 2C skew, J = ∂fk/∂q, ...). ``err.property`` names it.
+- :class:`UnsupportedPrimitive`: the C emitter (``anic export``, ``backend="c"``) met a JAX primitive
+  it does not write; ``err.primitive`` names it.
 - :class:`StudyDirError`: a study or tuning directory (``--out``) cannot be used: a file, a
   different study, unreadable or not empty. ``err.path`` is the directory.
 
@@ -16,7 +18,7 @@ any of them; the ``anic`` command prints one line and exits with status 2 for ea
 
 from __future__ import annotations
 
-__all__ = ["AnicError", "ArgumentError", "ConfigError", "RobotModelError", "StudyDirError", "one_line"]
+__all__ = ["AnicError", "ArgumentError", "ConfigError", "RobotModelError", "StudyDirError", "UnsupportedPrimitive", "one_line"]
 
 
 def one_line(text: str) -> str:
@@ -63,3 +65,14 @@ class StudyDirError(AnicError):
         self.path = path
         self.problem = problem
         super().__init__(one_line(f"`--out` {path!r}: {problem}"))
+
+
+class UnsupportedPrimitive(AnicError):
+    """The jaxpr holds a primitive (or a form of one) that the C emitter does not know."""
+
+    def __init__(self, name: str, problem: str = ""):
+        self.primitive = name
+        super().__init__(
+            f"C emitter: primitive `{name}` is not supported{': ' + problem if problem else ''}; "
+            "write the step without it or add it to anic.codegen.emit"
+        )

@@ -89,16 +89,15 @@ def load(path: Path) -> ctypes.CDLL:
 class CallableC:
     """A generated function (:class:`~anic.codegen.emit.CFunction`) compiled and callable from Python
     with the pytrees it was emitted for: ``CallableC(fn)(*args)`` returns the result pytree (numpy).
-    For tests and offline use; a real-time caller uses the generated header instead."""
+    Each call allocates its own work arrays, and ctypes releases the GIL while the C runs: calls from
+    several threads run in parallel. A real-time caller uses the generated header instead."""
 
-    def __init__(self, fn, source: str | None = None):
+    def __init__(self, fn, source: str | None = None, extra_flags: tuple[str, ...] = ()):
         from_source = source if source is not None else emit_source([fn])
         self.fn = fn
-        self.lib = load(compile_shared(from_source, name=fn.name))
+        self.lib = load(compile_shared(from_source, name=fn.name, extra_flags=extra_flags))
         self.cfun = getattr(self.lib, fn.name)
         self.cfun.restype = None
-        self._D = np.zeros(max(fn.n_double, 1))
-        self._I = np.zeros(max(fn.n_int, 1), dtype=np.int64)
 
     def __call__(self, *args):
         leaves = jax.tree_util.tree_leaves(args)
@@ -108,8 +107,16 @@ class CallableC:
             np.ascontiguousarray(np.asarray(x), dtype=np.float64 if dt.kind == "f" else np.int64)
             for x, (_, dt) in zip(leaves, self.fn.inputs)
         ]
-        outs = [np.zeros(shape, dtype=np.float64 if dt.kind == "f" else np.int64) for shape, dt in self.fn.outputs]
-        ptrs = [a.ctypes.data_as(ctypes.c_void_p) for a in (*ins, *outs, self._D, self._I)]
-        self.cfun(*ptrs)
+        for k, (x, (shape, _)) in enumerate(zip(leaves, self.fn.inputs)):
+            if np.shape(x) != tuple(shape):  # the C indexes with the shapes it was emitted for
+                raise AnicError(f"{self.fn.name}: input array {k} has shape {np.shape(x)}, the C was emitted for {tuple(shape)}")
+        outs = [np.empty(shape, dtype=np.float64 if dt.kind == "f" else np.int64) for shape, dt in self.fn.outputs]
+        D, Int = np.empty(max(self.fn.n_double, 1)), np.empty(max(self.fn.n_int, 1), dtype=np.int64)
+        if self.fn.packed:
+            a_in = (ctypes.c_void_p * max(len(ins), 1))(*[a.ctypes.data for a in ins])
+            a_out = (ctypes.c_void_p * max(len(outs), 1))(*[a.ctypes.data for a in outs])
+            self.cfun(a_in, a_out, ctypes.c_void_p(D.ctypes.data), ctypes.c_void_p(Int.ctypes.data))
+        else:
+            self.cfun(*[ctypes.c_void_p(a.ctypes.data) for a in (*ins, *outs, D, Int)])
         res = [o.astype(dt) if dt.kind != "f" else o for o, (_, dt) in zip(outs, self.fn.outputs)]
         return jax.tree_util.tree_unflatten(self.fn.out_tree, res)

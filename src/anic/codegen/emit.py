@@ -29,6 +29,7 @@ touches no global state.
 
 from __future__ import annotations
 
+import functools
 import math
 import re
 from dataclasses import dataclass, field
@@ -37,21 +38,13 @@ from typing import Any
 import jax
 import numpy as np
 from jax._src import core as jcore
+from jax._src.random import prng as _prng
+from jax._src.random.threefry2x32 import _threefry2x32_lowering
 
-from ..errors import AnicError
+from ..errors import UnsupportedPrimitive
+from .xla_expand import scalar_function
 
 __all__ = ["CFunction", "UnsupportedPrimitive", "emit_function", "emit_source"]
-
-
-class UnsupportedPrimitive(AnicError):
-    """The jaxpr holds a primitive (or a form of one) that the C emitter does not know."""
-
-    def __init__(self, name: str, problem: str = ""):
-        self.primitive = name
-        super().__init__(
-            f"C emitter: primitive `{name}` is not supported{': ' + problem if problem else ''}; "
-            "write the step without it or add it to anic.codegen.emit"
-        )
 
 
 # ----------------------------------------------------------------------------------------- values
@@ -78,6 +71,7 @@ class Val:
     slot: int | None = None  # own storage: offset in its pool
     arg: str | None = None  # an input of the function: the C name of its pointer
     last_use: int = -1
+    dyn: tuple = ()  # a view inside a scan: (C loop variable, stride) terms added to ``offset``
 
     @property
     def size(self) -> int:
@@ -99,6 +93,14 @@ class Val:
             off += v.offset
             v = v.base
         return off
+
+    def dyn_offset(self) -> str:
+        """The run-time part of the offset into the root (loop variables of enclosing scans)."""
+        v, terms = self, []
+        while v.base is not None:
+            terms += [f"{var} * {stride}" for var, stride in v.dyn]
+            v = v.base
+        return " + ".join(terms)
 
 
 @dataclass
@@ -126,6 +128,7 @@ class CFunction:
     in_tree: Any = None
     out_tree: Any = None
     primitives: dict = field(default_factory=dict)  # count per primitive in the flattened program
+    packed: bool = False  # the pointers passed in two arrays (emit_function)
 
 
 # ---------------------------------------------------------------------------------------- flatten
@@ -148,6 +151,7 @@ _MOVES = {
     "split",
     "stack",
     "tile",
+    "remap",  # internal: a move given by its element map (layout operations on PRNG keys)
 }
 
 
@@ -158,9 +162,58 @@ def _jaxpr_of(p):
     return p, []
 
 
+class _Shared:
+    """Sub-programs emitted once as ``static`` C functions and called (``emit_function(share=True)``):
+    a ``jit`` whose jaxpr has at least two call sites and :data:`SHARE_MIN_EQNS` equations (an arm's
+    forward dynamics, called by each RK4 stage; its kinematics, called by fk, J, M and the bias).
+    The arithmetic is the same in the same order (only where it lives changes); the C shrinks by the
+    copies, and so does its compile time."""
+
+    def __init__(self, prefix: str, closed):
+        self.prefix = prefix
+        self.uses: dict[int, int] = {}
+        self.sizes: dict[int, int] = {}
+        self.functions: dict[int, CFunction] = {}
+        self.order: list[CFunction] = []  # callees before their callers
+        self._count(closed.jaxpr)
+
+    def _count(self, jaxpr) -> int:
+        n = 0
+        for e in jaxpr.eqns:
+            n += 1
+            if e.primitive.name in ("jit", "pjit"):
+                self.uses[id(e.params["jaxpr"])] = self.uses.get(id(e.params["jaxpr"]), 0) + 1
+            for v in e.params.values():
+                for sub in v if isinstance(v, (tuple, list)) else (v,):
+                    j = getattr(sub, "jaxpr", sub)
+                    if hasattr(j, "eqns"):
+                        k = self._count(j)
+                        self.sizes[id(sub)] = k
+                        n += k
+        return n
+
+    def wants(self, closed) -> bool:
+        return self.uses.get(id(closed), 0) >= 2 and self.sizes.get(id(closed), 0) >= SHARE_MIN_EQNS
+
+    def function(self, closed) -> CFunction:
+        if id(closed) not in self.functions:
+            name = f"{self.prefix}_f{len(self.functions)}"
+            self.functions[id(closed)] = None  # type: ignore[assignment]  # the name is taken
+            fn = _emit_closed(closed, name, shared=self, static=True)
+            self.functions[id(closed)] = fn
+            self.order.append(fn)
+        return self.functions[id(closed)]
+
+
+#: the smallest sub-program (equations, nested ones included) that ``share=True`` emits as a function
+SHARE_MIN_EQNS = 30
+
+
 class _Program:
-    def __init__(self):
+    def __init__(self, shared: _Shared | None = None):
         self.eqns: list[Eqn] = []
+        self.shared = shared
+        self.calls: dict = {}  # (callee, inputs) -> outputs: a call repeated on the same values is made once
 
     # the values of one jaxpr, with its inputs bound to ``args`` (Vals)
     def inline(self, jaxpr, consts, args) -> list:
@@ -186,6 +239,9 @@ class _Program:
     def equation(self, e, ins) -> list:
         name = e.primitive.name
         avals = [v.aval for v in e.outvars]
+        if name in ("jit", "pjit") and self.shared is not None and self.shared.wants(e.params["jaxpr"]):
+            if not any(x.const is not None for x in ins):  # a constant argument: inlined, to fold
+                return self.call(e.params["jaxpr"], ins)
         if name in _CALLS or name in _CUSTOM:
             key = _CALLS.get(name) or _CUSTOM[name]
             sub, consts = _jaxpr_of(e.params[key])
@@ -216,20 +272,128 @@ class _Program:
                 "clamp", [_constant(np.asarray(0, index.dtype)), index, _constant(np.asarray(len(branches) - 1, index.dtype))], [index], {}
             )
             return [self.add("select_n", [idx[0], *outs], [outs[0]], {})[0] for outs in zip(*results)]
-        if name in ("while", "scan"):
-            raise UnsupportedPrimitive(name, "loops are not emitted; unroll it with a Python loop or lax.fori_loop(..., unroll=True)")
+        if name == "while":
+            raise UnsupportedPrimitive(
+                name, "a loop of a data-dependent trip count is not emitted; use lax.scan or lax.fori_loop with a fixed count"
+            )
+        if name == "scan":
+            return self.scan(e, ins)
+        if name in ("random_wrap", "random_unwrap"):  # a key is its data (uint32[..., 2] for threefry)
+            return list(ins)
+        if name in _RANDOM:
+            return self.inline_traced(_RANDOM[name](e), ins)
+        if name == "threefry2x32":
+            return self.inline_traced(functools.partial(_threefry2x32_lowering, use_rolled_loops=False), ins)
+        if any(_is_key(a) for a in avals):
+            return self.key_move(e, ins)
         outs = [Val(tuple(a.shape), a.dtype) for a in avals]
-        if all(x.const is not None for x in ins) and name not in ("rng_bit_generator", "random_bits"):
+        out_size = sum(int(np.prod(a.shape, dtype=np.int64)) for a in avals)
+        in_size = sum(x.size for x in ins)
+        small = out_size <= 1024 or out_size <= 4 * in_size  # a broadcast or iota of 10^5 elements stays code, not a table
+        if small and all(x.const is not None for x in ins) and name not in ("rng_bit_generator", "random_bits"):
             vals = e.primitive.bind(*[x.const for x in ins], **e.params)
             vals = vals if e.primitive.multiple_results else [vals]
             return [_constant(np.asarray(v)) for v in vals]
         self.eqns.append(Eqn(name, ins, outs, dict(e.params), e.primitive))
         return outs
 
+    def key_move(self, e, ins) -> list:
+        """A layout operation on PRNG keys (slicing the keys of a split, ...): the same move of whole
+        keys on their data (each key is its trailing ``uint32[2]``)."""
+        name = e.primitive.name
+        if name not in _MOVES:
+            raise UnsupportedPrimitive(name, "on PRNG keys (only layout operations on keys are emitted)")
+        logical = [np.arange(int(np.prod(v.aval.shape, dtype=np.int64)), dtype=np.int64).reshape(v.aval.shape) for v in e.invars]
+        starts = np.cumsum([0] + [a.size for a in logical])
+        codes = [a + s0 for a, s0 in zip(logical, starts)]
+        params = dict(e.params)
+        if name == "broadcast_in_dim":
+            params["sharding"] = None
+        vals = e.primitive.bind(*codes, **params)
+        vals = vals if e.primitive.multiple_results else [vals]
+        width = int(ins[0].size // max(logical[0].size, 1))  # the data of one key
+        maps, outs = [], []
+        for v, m in zip(e.outvars, vals):
+            m = np.asarray(m).reshape(-1)
+            maps.append((m[:, None] * width + np.arange(width)[None, :]).reshape(-1))
+            phys = jcore.physical_aval(v.aval)
+            outs.append(Val(tuple(phys.shape), phys.dtype))
+        self.eqns.append(Eqn("remap", ins, outs, {"maps": maps}))
+        return outs
+
+    def inline_traced(self, fun, ins) -> list:
+        """Inline ``fun`` (a JAX-traceable function of arrays) traced at the shapes of ``ins``."""
+        closed = jax.make_jaxpr(fun)(*[jax.ShapeDtypeStruct(x.shape, x.dtype) for x in ins])
+        out = self.inline(closed.jaxpr, closed.consts, ins)
+        return out
+
+    def scan(self, e, ins) -> list:
+        """``lax.scan``: a C loop. The final carry's storage is the loop's carry; each iteration reads
+        its slice of ``xs`` through a view at the loop variable's offset and writes its slice of ``ys``."""
+        p = e.params
+        nc, nk, length = int(p["num_consts"]), int(p["num_carry"]), int(p["length"])
+        consts, xs = ins[:nc], ins[nc + nk :]
+        outs = [Val(tuple(v.aval.shape), v.aval.dtype) for v in e.outvars]
+        carry = outs[:nk]
+        var = f"k{len(_LOOP_IDS)}"
+        _LOOP_IDS.append(var)
+        slices = []
+        for x in xs:
+            step = int(np.prod(x.shape[1:], dtype=np.int64))
+            slices.append(Val(tuple(x.shape[1:]), x.dtype, base=x, dyn=((var, step),)))
+        body = _Program(self.shared)
+        sub, sub_consts = _jaxpr_of(p["jaxpr"])
+        body_outs = body.inline(sub, sub_consts, [*consts, *carry, *slices])
+        eqns = _dead_code(body.eqns, body_outs)
+        self.eqns.append(
+            Eqn(
+                "scan",
+                ins,
+                outs,
+                dict(length=length, reverse=bool(p["reverse"]), num_consts=nc, num_carry=nk, body=eqns, body_outs=body_outs, var=var),
+            )
+        )
+        return outs
+
+    def call(self, closed, ins) -> list:
+        """A call of the shared function of ``closed``: its outputs, and its work arrays as two scratch
+        values that live for the call only."""
+        assert self.shared is not None
+        key = (id(closed), tuple(id(x) for x in ins))
+        if key in self.calls:
+            return self.calls[key]
+        fn = self.shared.function(closed)
+        outs = [Val(tuple(v.aval.shape), v.aval.dtype) for v in closed.jaxpr.outvars]
+        scratch = [Val((max(fn.n_double, 1),), np.dtype(np.float64)), Val((max(fn.n_int, 1),), np.dtype(np.int64))]
+        self.eqns.append(Eqn("call", ins, outs + scratch, {"fn": fn}))
+        self.calls[key] = outs
+        return outs
+
     def add(self, prim, ins, like, params) -> list:
         outs = [Val(tuple(v.shape), v.dtype) for v in like]
         self.eqns.append(Eqn(prim, ins, outs, params))
         return outs
+
+
+#: the loop variables handed out (unique names for nested and successive scans of one emission)
+_LOOP_IDS: list[str] = []
+
+
+def _random_impl(e):
+    """The implementation of a key-array primitive on the keys' data (what JAX lowers it to)."""
+    impl = e.invars[0].aval.dtype._impl
+    name, p = e.primitive.name, e.params
+    ndim = len(e.invars[0].aval.shape)
+    if name == "random_bits":
+        return lambda keys: _prng.random_bits_impl_base(impl, keys, ndim, bit_width=p["bit_width"], shape=p["shape"])
+    if name == "random_split":
+        return lambda keys: _prng.random_split_impl_base(impl, keys, ndim, shape=p["shape"])
+    if name == "random_fold_in":
+        return lambda keys, msgs: _prng.random_fold_in_impl_base(impl, keys, msgs, e.invars[0].aval.shape)
+    raise UnsupportedPrimitive(name)
+
+
+_RANDOM = {"random_bits": _random_impl, "random_split": _random_impl, "random_fold_in": _random_impl}
 
 
 def _constant(a: np.ndarray) -> Val:
@@ -259,9 +423,15 @@ def _dead_code(eqns: list[Eqn], outputs: list[Val]) -> list[Eqn]:
 # ------------------------------------------------------------------------------------------ views
 
 
+def _is_key(aval) -> bool:
+    return jax.dtypes.issubdtype(aval.dtype, jax.dtypes.prng_key)
+
+
 def _element_map(e: Eqn):
     """For a move equation: per output, the int64 array of source codes (input j's element i has code
     base_j + i), learned by running the primitive on the codes; -1 marks a fill value."""
+    if e.prim == "remap":
+        return e.params["maps"]
     codes, base = [], 0
     for x in e.ins:
         codes.append(np.arange(base, base + x.size, dtype=np.int64).reshape(x.shape))
@@ -347,6 +517,7 @@ _UNARY_F = {
     "sign": "anic_signf({0})",
     "square": "({0} * {0})",
     "is_finite": "(isfinite({0}) ? 1 : 0)",
+    "erf_inv": "anic_erfinv({0})",
 }
 _UNARY_I = {"neg": "(-{0})", "abs": "({0} < 0 ? -{0} : {0})", "sign": "(({0} > 0) - ({0} < 0))", "square": "({0} * {0})"}
 _BINARY = {
@@ -386,6 +557,26 @@ static inline double anic_fmax(double a, double b) { return (a != a || a > b) ? 
 static inline double anic_fmin(double a, double b) { return (a != a || a < b) ? a : b; }
 static inline double anic_signf(double x) { return x > 0.0 ? 1.0 : (x < 0.0 ? -1.0 : x); }
 static inline int64_t anic_f2i(double x, double lo, double hi) { return x != x ? 0 : (x <= lo ? (int64_t)lo : (x >= hi ? (int64_t)hi : (int64_t)x)); }
+static inline double anic_bits2d(int64_t b) { union { uint64_t u; double d; } c; c.u = (uint64_t)b; return c.d; }
+static inline int64_t anic_d2bits(double x) { union { uint64_t u; double d; } c; c.d = x; return (int64_t)c.u; }
+"""
+
+
+#: the inverse error function where XLA's expansion cannot be read (:mod:`.xla_expand`): accurate to
+#: rounding, so within ~3e-13 of XLA's own polynomial
+_ERFINV_NEWTON = """\
+/* the inverse error function: Winitzki's approximation refined by Newton's method on C99's erf/erfc */
+static double anic_erfinv(double y) {
+  if (!(y > -1.0 && y < 1.0)) return y == 1.0 ? INFINITY : (y == -1.0 ? -INFINITY : NAN);
+  if (y == 0.0) return y;
+  double a = fabs(y), l = log((1.0 - a) * (1.0 + a)), t = 4.330746750799873 + 0.5 * l;
+  double x = sqrt(sqrt(t * t - l / 0.147) - t);
+  for (int k = 0; k < 4; k++) {
+    double e = a < 0.5 ? erf(x) - a : (1.0 - a) - erfc(x);
+    x -= e / (1.1283791670955126 * exp(-x * x));
+  }
+  return y < 0.0 ? -x : x;
+}
 """
 
 
@@ -405,6 +596,7 @@ class _Writer:
         self.tables: list[str] = []
         self.body: list[str] = []
         self.n_tables = 0
+        self.counts: dict[str, int] = {}
 
     def table(self, values, ctype="int32_t") -> str:
         vals = np.asarray(values).reshape(-1)
@@ -430,11 +622,19 @@ class _Writer:
             return v._table  # type: ignore[attr-defined]
         r = v.root()
         off = v.root_offset()
-        if r.arg is not None:
-            return r.arg if off == 0 else f"({r.arg} + {off})"
-        pool = "D" if r.pool == "d" else "I"
-        assert r.slot is not None, "a value used before its storage was assigned"
-        return f"({pool} + {r.slot + off})"
+        dyn = v.dyn_offset()
+        if r.const is not None:
+            if not hasattr(r, "_table"):
+                r._table = self.table(r.const, "double" if r.pool == "d" else "int64_t")  # type: ignore[attr-defined]
+            start, base = off, r._table  # type: ignore[attr-defined]
+        elif r.arg is not None:
+            start, base = off, r.arg
+        else:
+            assert r.slot is not None, "a value used before its storage was assigned"
+            start, base = r.slot + off, "D" if r.pool == "d" else "I"
+        if not dyn:
+            return base if start == 0 and base not in ("D", "I") else f"({base} + {start})"
+        return f"({base} + {start} + {dyn})"
 
     def at(self, v: Val, i: str) -> str:
         """The C expression of element ``i`` of ``v`` (a scalar is broadcast)."""
@@ -487,7 +687,10 @@ class _Writer:
 
     def loop(self, n: int, stmt: str, var: str = "j") -> None:
         if n == 1:
-            self.body.append("  " + stmt.replace(f"[{var}]", "[0]").replace(f"{{{var}}}", "0"))
+            one = stmt.replace(f"[{var}]", "[0]")
+            if re.search(rf"\b{var}\b", one):
+                one = f"{{ const int {var} = 0; {one} }}"
+            self.body.append("  " + one)
         else:
             self.body.append(f"  for (int {var} = 0; {var} < {n}; {var}++) {stmt}")
 
@@ -504,6 +707,15 @@ def _emit_eqn(w: _Writer, e: Eqn) -> None:
         return
     ins = e.ins
     floating = ins and ins[0].pool == "d" and np.dtype(ins[0].dtype).kind == "f"
+    if not floating and ins and np.dtype(ins[0].dtype) != np.bool_:
+        expr = _int_expr(name, np.dtype(ins[0].dtype), len(ins))
+        if expr is not None:
+            w.elementwise(out, ins, lambda a, o: f"{o} = {expr.format(*a)};")
+            return
+    if name == "round" and floating:
+        rnd = "round" if int(e.params["rounding_method"]) == 0 else "nearbyint"  # away from zero; to nearest even
+        w.elementwise(out, ins, lambda a, o: f"{o} = {rnd}({a[0]});")
+        return
     if len(ins) == 1 and (name in (_UNARY_F if floating else _UNARY_I) or name == "not"):
         if name == "not":
             expr = "(!{0})" if np.dtype(ins[0].dtype) == np.bool_ else "(~{0})"
@@ -520,6 +732,115 @@ def _emit_eqn(w: _Writer, e: Eqn) -> None:
     raise UnsupportedPrimitive(name, f"inputs {[f'{np.dtype(x.dtype)}{list(x.shape)}' for x in ins]}")
 
 
+def _int_expr(name: str, dt: np.dtype, n_in: int) -> str | None:
+    """The C of an integer operation with the wrap-around of ``dt`` (the values live in ``int64_t``:
+    unsigned ones as their bit patterns), or None where the plain expression is right."""
+    W = 8 * dt.itemsize
+    mask = "" if W == 64 else f" & {hex((1 << W) - 1)}ULL"
+    unsigned = dt.kind == "u"
+    U = "(uint64_t)"
+
+    def wrap(e: str) -> str:  # the result of unsigned arithmetic, brought back to dt
+        if unsigned:
+            return f"(int64_t)(({e}){mask})"
+        return f"(int64_t)(int{W}_t)({e})" if W < 64 else f"(int64_t)({e})"
+
+    if n_in == 2 and name in ("add", "add_any", "sub", "mul"):
+        op = {"add": "+", "add_any": "+", "sub": "-", "mul": "*"}[name]
+        return wrap(f"{U}{{0}} {op} {U}{{1}}")
+    if n_in == 1 and name == "neg":
+        return wrap(f"0 - {U}{{0}}")
+    if n_in == 1 and name == "not":
+        return wrap(f"~{U}{{0}}")
+    if n_in == 2 and name == "shift_left":
+        return f"({{1}} < 0 || {{1}} >= {W} ? 0 : {wrap(f'{U}{{0}} << {{1}}')})"
+    if n_in == 2 and name == "shift_right_logical":
+        return f"({{1}} < 0 || {{1}} >= {W} ? 0 : {wrap(f'(({U}{{0}}){mask}) >> {{1}}')})"
+    if n_in == 2 and name == "shift_right_arithmetic" and not unsigned:
+        return f"({{1}} < 0 || {{1}} >= {W} ? ({{0}} < 0 ? -1 : 0) : ({{0}} >> {{1}}))"
+    if unsigned and W == 64 and n_in == 2:
+        cmp = {"lt": "<", "le": "<=", "gt": ">", "ge": ">=", "div": "/", "rem": "%"}
+        if name in cmp:
+            e_ = f"({U}{{0}} {cmp[name]} {U}{{1}})"
+            return f"(int64_t){e_}" if name in ("div", "rem") else e_
+        if name in ("max", "min"):
+            c = ">" if name == "max" else "<"
+            return f"({U}{{0}} {c} {U}{{1}} ? {{0}} : {{1}})"
+    return None
+
+
+def _emit_bitcast(w: _Writer, e: Eqn) -> None:
+    x, out = e.ins[0], e.outs[0]
+    src, dst = np.dtype(x.dtype), np.dtype(out.dtype)
+    if src.itemsize != dst.itemsize or tuple(x.shape) != tuple(out.shape):
+        raise UnsupportedPrimitive("bitcast_convert_type", f"{src} -> {dst} (only between types of one width)")
+    if dst == np.float64:
+        fmt = "anic_bits2d({0})"
+    elif src == np.float64:
+        fmt = "anic_d2bits({0})"
+    else:
+        fmt = _convert_expr(np.dtype(np.int64), dst, "{0}")
+    w.elementwise(out, [x], lambda a, o: f"{o} = {fmt.format(*a)};")
+
+
+def _affine(m: np.ndarray, shape: tuple):
+    """(base, strides) if the element map ``m`` of an output of ``shape`` is base + sum_k i_k s_k."""
+    if len(shape) == 0 or m.size == 0:
+        return None
+    a = m.reshape(shape)
+    base = int(a.reshape(-1)[0])
+    strides = []
+    for k, n in enumerate(shape):
+        idx = [0] * len(shape)
+        if n > 1:
+            idx[k] = 1
+            strides.append(int(a[tuple(idx)]) - base)
+        else:
+            strides.append(0)
+    grid = np.indices(shape).reshape(len(shape), -1)
+    if np.array_equal(base + np.tensordot(np.array(strides), grid, axes=1), m):
+        return base, strides
+    return None
+
+
+def _nest(shape, strides: list, var: str = "i") -> tuple[str, list[str]]:
+    """Nested loops over ``shape`` and, per operand, the index ``sum_d i_d * strides[op][d]``:
+    axes of length 1 dropped, neighbouring axes merged where every operand steps through them as one."""
+    dims = [(int(n), [int(st[d]) for st in strides]) for d, n in enumerate(shape) if int(n) != 1]
+    merged: list[tuple[int, list[int]]] = []
+    for n, st in dims:
+        if merged and all(so == si * n for so, si in zip(merged[-1][1], st)):
+            merged[-1] = (merged[-1][0] * n, st)
+        else:
+            merged.append((n, st))
+    head = " ".join(f"for (int {var}{k} = 0; {var}{k} < {n}; {var}{k}++)" for k, (n, _) in enumerate(merged))
+    idx = []
+    for op in range(len(strides)):
+        terms = [f"{var}{k} * {st[op]}" if st[op] != 1 else f"{var}{k}" for k, (_, st) in enumerate(merged) if st[op]]
+        idx.append(" + ".join(terms) or "0")
+    return head, idx
+
+
+def _emit_strided(w: _Writer, o: str, src: str, shape: tuple, base: int, strides: list) -> None:
+    """``o[i] = src[base + sum_k i_k s_k]`` over ``shape`` (adjacent axes merged where they can be)."""
+    dims: list[tuple[int, int]] = []
+    ost: list[tuple[int, int]] = []
+    out_str = _strides(shape)
+    for n, s_, t in zip(shape, strides, out_str):
+        if n == 1:
+            continue
+        if dims and ost[-1][0] == t * n and dims[-1][1] == s_ * n:  # merge with the previous (outer) axis
+            dims[-1] = (dims[-1][0] * n, s_)
+            ost[-1] = (t, t)
+            continue
+        dims.append((n, s_))
+        ost.append((t, t))
+    head = " ".join(f"for (int i{k} = 0; i{k} < {n}; i{k}++)" for k, (n, _) in enumerate(dims))
+    oi = " + ".join(f"i{k} * {t}" for k, (t, _) in enumerate(ost)) or "0"
+    si = " + ".join([str(base)] + [f"i{k} * {s_}" for k, (_, s_) in enumerate(dims) if s_]) if dims else str(base)
+    w.body.append(f"  {head} {o}[{oi}] = {src.replace('@', si)};" if dims else f"  {o}[0] = {src.replace('@', si)};")
+
+
 def _emit_move(w: _Writer, e: Eqn) -> None:
     maps = _element_map(e)
     starts = np.cumsum([0] + [x.size for x in e.ins])
@@ -527,6 +848,13 @@ def _emit_move(w: _Writer, e: Eqn) -> None:
         if out.base is not None or out.size == 0:
             continue
         o = w.ref(out)
+        if m.size > 64 and m.min() >= 0:
+            j = int(np.searchsorted(starts, m[0], side="right") - 1)
+            if m.max() < starts[j + 1] and e.ins[j].size > 1:  # all of one input: a strided copy if it is one
+                aff = _affine(m - starts[j], tuple(out.shape))
+                if aff is not None:
+                    _emit_strided(w, o, w.at(e.ins[j], "@"), tuple(out.shape), aff[0], aff[1])
+                    continue
         # runs of one input: consecutive (copy) or repeated (broadcast) codes
         k = 0
         runs = []
@@ -556,13 +884,21 @@ def _emit_move(w: _Writer, e: Eqn) -> None:
                 sel = np.nonzero((m >= starts[j]) & (m < starts[j + 1]))[0]
                 if len(sel) == 0:
                     continue
+                if len(sel) == src.size and src.size > 1 and len(src.shape):  # each element once: where does it go?
+                    inv = np.full(src.size, -1, dtype=np.int64)
+                    inv[m[sel] - starts[j]] = sel
+                    aff = _affine(inv, tuple(src.shape)) if (inv >= 0).all() else None
+                    if aff is not None:
+                        head, (oi, si) = _nest(tuple(src.shape), [aff[1], _strides(src.shape)], "i")
+                        w.body.append(f"  {head} {o}[{aff[0]} + {oi}] = {w.at(src, si)};")
+                        continue
                 td, ts = w.table(sel), w.table(m[sel] - starts[j])
                 w.loop(len(sel), f"{o}[{td}[j]] = {w.at(src, f'{ts}[j]')};")
 
 
 def _convert_expr(src, dst, a: str) -> str:
     if dst.kind == "f":
-        return f"(double){a}"
+        return f"(double)(uint64_t){a}" if src.kind == "u" and src.itemsize == 8 else f"(double){a}"
     if dst == np.bool_:
         return f"({a} != 0)"
     if src.kind == "f":  # saturating, NaN -> 0 (XLA's conversion)
@@ -652,11 +988,14 @@ def _emit_dot(w: _Writer, e: Eqn) -> None:
             terms = " + ".join(f"{L}[{oa + p}] * {R}[{ob + q}]" for p, q in zip(lk, rk))
             w.body.append(f"  {O}[{o}] = {terms};")
         return
-    tla, tra, tlk, trk = w.table(la), w.table(ra), w.table(lk), w.table(rk)
-    w.body.append(
-        f"  for (int j = 0; j < {len(la)}; j++) {{ {ctype} s = {L}[{tla}[j] + {tlk}[0]] * {R}[{tra}[j] + {trk}[0]]; "
-        f"for (int k = 1; k < {len(lk)}; k++) s += {L}[{tla}[j] + {tlk}[k]] * {R}[{tra}[j] + {trk}[k]]; {O}[j] = s; }}"
-    )
+    # strided loops: the output's axes (batch, lhs free, rhs free), then the contracted ones
+    oshape = [*bshape, *lfs, *rfs]
+    ost = _strides(oshape)
+    l_out = [ls[d] for d in lb] + [ls[d] for d in lf] + [0] * len(rf)
+    r_out = [rs[d] for d in rb] + [0] * len(lf) + [rs[d] for d in rf]
+    head, (oi, li, ri) = _nest(oshape, [ost, l_out, r_out], "i")
+    chead, (lci, rci) = _nest(cshape, [[ls[d] for d in lc], [rs[d] for d in rc]], "c")
+    w.body.append(f"  {head} {{ {ctype} s = 0; {chead} s += {L}[{li} + {lci}] * {R}[{ri} + {rci}]; {O}[{oi}] = s; }}")
 
 
 def _reduce_tables(x: Val, axes):
@@ -687,11 +1026,14 @@ def _emit_reduce(w: _Writer, e: Eqn) -> None:
         raise UnsupportedPrimitive(e.prim, f"on {np.dtype(x.dtype)}")
     base, red = _reduce_tables(x, axes)
     X, O = w.ref(x), w.ref(out)
+    if len(red) == 0:  # over an axis of length 0: the reduction's identity
+        ident = {"reduce_sum": 0, "reduce_prod": 1, "reduce_and": 1, "reduce_or": 0, "reduce_xor": 0}
+        val = ident.get(e.prim, -np.inf if e.prim == "reduce_max" else np.inf)
+        w.loop(out.size, f"{O}[j] = {_lit(val, out.dtype)};")
+        return
     if x.size == 1 or not X:
         w.loop(out.size, f"{O}[j] = {w.at(x, '0')};")
         return
-    if len(red) == 0:
-        raise UnsupportedPrimitive(e.prim, "over an empty axis")
     if len(base) * len(red) <= 64:
         for o, b in enumerate(base):
             s = f"{X}[{b + red[0]}]"
@@ -700,11 +1042,20 @@ def _emit_reduce(w: _Writer, e: Eqn) -> None:
             w.body.append(f"  {O}[{o}] = {s};")
         return
     ctype = "double" if out.pool == "d" else "int64_t"
-    tb, tr = w.table(base), w.table(red)
-    step = expr.format(s="s", v=f"{X}[{tb}[j] + {tr}[k]]")
-    w.body.append(
-        f"  for (int j = 0; j < {len(base)}; j++) {{ {ctype} s = {X}[{tb}[j] + {tr}[0]]; for (int k = 1; k < {len(red)}; k++) s = {step}; {O}[j] = s; }}"
-    )
+    xs = _strides(x.shape)
+    keep = [d for d in range(len(x.shape)) if d not in axes]
+    kshape = [x.shape[d] for d in keep]
+    head, (oi, xi) = _nest(kshape, [_strides(kshape), [xs[d] for d in keep]], "i")
+    # the first reduced element starts the sum (as the straight-line form), the rest in row-major order
+    rshape = [x.shape[d] for d in axes]
+    rhead, (ri,) = _nest(rshape, [[xs[d] for d in axes]], "r")
+    # from the reduction's identity (0 + v, 1 * v, max(-inf, v), ... are v exactly)
+    ident = {"reduce_sum": 0, "reduce_prod": 1, "reduce_and": 1, "reduce_or": 0, "reduce_xor": 0}
+    if out.pool == "i" and e.prim in ("reduce_max", "reduce_min"):
+        start = "INT64_MIN" if e.prim == "reduce_max" else "INT64_MAX"
+    else:
+        start = _lit(ident.get(e.prim, -np.inf if e.prim == "reduce_max" else np.inf), out.dtype)
+    w.body.append(f"  {head} {{ {ctype} s = {start}; {rhead} s = {expr.format(s='s', v=f'{X}[{xi} + {ri}]')}; {O}[{oi}] = s; }}")
 
 
 def _emit_argminmax(w: _Writer, e: Eqn) -> None:
@@ -976,7 +1327,22 @@ def _emit_triangular_solve(w: _Writer, e: Eqn) -> None:
         )
 
 
+def _emit_iota(w: _Writer, e: Eqn) -> None:
+    out = e.outs[0]
+    shape, dim = tuple(int(n) for n in e.params["shape"]), int(e.params["dimension"])
+    inner = int(np.prod(shape[dim + 1 :], dtype=np.int64))
+    w.loop(
+        out.size, f"{w.ref(out)}[j] = {_convert_expr(np.dtype(np.int64), np.dtype(out.dtype), f'(int64_t)((j / {inner}) % {shape[dim]})')};"
+    )
+
+
+def _emit_call(w: _Writer, e: Eqn) -> None:
+    w.body.append(f"  {e.params['fn'].name}({', '.join(w.ref(x) for x in (*e.ins, *e.outs))});")
+
+
 _EMITTERS = {
+    "call": _emit_call,
+    "iota": _emit_iota,
     "convert_element_type": _emit_convert,
     "select_n": _emit_select,
     "clamp": _emit_clamp,
@@ -1000,6 +1366,8 @@ _EMITTERS = {
     "sort": _emit_sort,
     "lu": _emit_lu,
     "triangular_solve": _emit_triangular_solve,
+    "scan": lambda w, e: _emit_scan(w, e),
+    "bitcast_convert_type": _emit_bitcast,
 }
 
 
@@ -1042,61 +1410,47 @@ class _Pool:
         self.free = merged
 
 
-def _allocate(eqns: list[Eqn], outputs: list[Val]) -> tuple[int, int]:
-    end = len(eqns)
+def _allocate(eqns: list[Eqn], outputs: list[Val], pools: dict | None = None) -> tuple[int, int]:
+    """Give every value defined in ``eqns`` that owns storage a slot, first fit, reused after its last
+    use; ``outputs`` live to the end. A scan's body is allocated inside the scan's equation (its
+    values live while the loop runs), in the same pools."""
+    pools = pools if pools is not None else {"d": _Pool(), "i": _Pool()}
+    local = {id(o) for e in eqns for o in e.outs if o.base is None and o.const is None and o.arg is None}
     for i, e in enumerate(eqns):
-        for x in e.ins:
+        for x in (*e.ins, *e.outs):
             r = x.root()
-            r.last_use = max(r.last_use, i)
-        for o in e.outs:
-            r = o.root()
-            r.last_use = max(r.last_use, i)
+            if id(r) in local:
+                r.last_use = max(r.last_use, i)
     for v in outputs:
-        v.root().last_use = end
-    pools = {"d": _Pool(), "i": _Pool()}
+        if id(v.root()) in local:
+            v.root().last_use = len(eqns)
     dying: dict[int, list[Val]] = {}
     for i, e in enumerate(eqns):
         for o in e.outs:
-            if o.base is None and o.const is None and o.arg is None and o.slot is None:
+            if id(o) in local and o.slot is None:
                 o.slot = pools[o.pool].take(o.size)
                 dying.setdefault(o.last_use, []).append(o)
+        if e.prim == "scan":
+            _allocate(e.params["body"], e.params["body_outs"], pools)
         for r in dying.pop(i, []):
+            assert r.slot is not None
+            pools[r.pool].give(r.slot, r.size)
+    for rs in dying.values():  # the outputs: free at the end of a scan's body (nothing at the top)
+        for r in rs:
             assert r.slot is not None
             pools[r.pool].give(r.slot, r.size)
     return pools["d"].size, pools["i"].size
 
 
-# ------------------------------------------------------------------------------------------ entry
-
-
-def emit_function(fun, *example_args, name: str = "step", static_argnums=()) -> CFunction:
-    """C99 source of ``fun`` at the shapes and dtypes of ``example_args`` (pytrees of arrays).
-
-    The function written is ``void name(<inputs>, <outputs>, double *D, int64_t *I)``: one
-    ``const double *`` (floating) or ``const int64_t *`` (integer, boolean) pointer per leaf of the
-    flattened arguments, then one ``double *`` / ``int64_t *`` per leaf of the flattened result, then
-    the caller's work arrays of :attr:`CFunction.n_double` and :attr:`CFunction.n_int` elements.
-    Outputs are written after every input has been read, so an output may share memory with an input
-    of the same size and type (a state updated in place)."""
-    closed = jax.make_jaxpr(fun, static_argnums=static_argnums)(*example_args)
-    flat_args, in_tree = jax.tree_util.tree_flatten(example_args)
-    out_shapes = jax.eval_shape(fun, *example_args)
-    _, out_tree = jax.tree_util.tree_flatten(out_shapes)
-    prog = _Program()
-    ins = []
-    for k, v in enumerate(closed.jaxpr.invars):
-        x = Val(tuple(v.aval.shape), v.aval.dtype, arg=f"in{k}")
-        _pool(x.dtype)
-        ins.append(x)
-    outs = prog.inline(closed.jaxpr, closed.consts, ins)
-    eqns = _dead_code(prog.eqns, outs)
+def _views(eqns: list[Eqn]) -> None:
     for e in eqns:  # views first, so that storage knows who shares a buffer
         if e.prim in _MOVES and not any(x.const is not None for x in e.ins):
             _as_view(e, _element_map(e))
-    n_d, n_i = _allocate(eqns, outs)
+        if e.prim == "scan":
+            _views(e.params["body"])
 
-    w = _Writer(name)
-    counts: dict[str, int] = {}
+
+def _emit_block(w: _Writer, eqns: list[Eqn], counts: dict) -> None:
     for e in eqns:
         counts[e.prim] = counts.get(e.prim, 0) + 1
         n_before = len(w.body)
@@ -1104,6 +1458,85 @@ def emit_function(fun, *example_args, name: str = "step", static_argnums=()) -> 
         if len(w.body) > n_before:  # name what each statement computes (for a reader, a profiler)
             shapes = ", ".join("x".join(map(str, o.shape)) or "scalar" for o in e.outs)
             w.body[n_before] += f" /* {e.prim} -> {shapes} */"
+
+
+def _emit_scan(w: _Writer, e: Eqn) -> None:
+    p = e.params
+    nc, nk, n, var = p["num_consts"], p["num_carry"], p["length"], p["var"]
+    init, carry, ys = e.ins[nc : nc + nk], e.outs[:nk], e.outs[nk:]
+    for x, c in zip(init, carry):
+        if x.root() is not c.root() and c.size:
+            w.loop(c.size, f"{w.ref(c)}[j] = {w.at(x, 'j')};")
+    w.body.append(f"  for (int64_t {var}_i = 0; {var}_i < {n}; {var}_i++) {{")
+    w.body.append(f"  const int64_t {var} = {f'{n} - 1 - {var}_i' if p['reverse'] else f'{var}_i'}; (void){var};")
+    _emit_block(w, p["body"], w.counts)
+    outs = p["body_outs"]
+    for o, y in zip(outs[nk:], ys):  # ys first: a y may read the carry this iteration started from
+        if o.size:
+            w.loop(o.size, f"{w.ref(y)}[{var} * {o.size} + j] = {w.at(o, 'j')};")
+    # the new carry: staged where it reads another carry's storage (a permutation of the carry)
+    roots = {id(c.root()) for c in carry}
+    staged = []
+    for j, (o, c) in enumerate(zip(outs[:nk], carry)):
+        if o.root() is c.root() and o.root_offset() == c.root_offset() and not o.dyn_offset():
+            continue
+        if id(o.root()) in roots and c.size:
+            ctype = "double" if c.pool == "d" else "int64_t"
+            w.body.append(f"  {ctype} {var}_s{j}[{c.size}]; for (int j = 0; j < {c.size}; j++) {var}_s{j}[j] = {w.at(o, 'j')};")
+            staged.append((j, c))
+        elif c.size:
+            w.loop(c.size, f"{w.ref(c)}[j] = {w.at(o, 'j')};")
+    for j, c in staged:
+        w.loop(c.size, f"{w.ref(c)}[j] = {var}_s{j}[j];")
+    w.body.append("  }")
+
+
+# ------------------------------------------------------------------------------------------ entry
+
+
+def emit_function(fun, *example_args, name: str = "step", static_argnums=(), packed: bool = False, share: bool = False) -> CFunction:
+    """C99 source of ``fun`` at the shapes and dtypes of ``example_args`` (pytrees of arrays).
+
+    The function written is ``void name(<inputs>, <outputs>, double *D, int64_t *I)``: one
+    ``const double *`` (floating) or ``const int64_t *`` (integer, boolean) pointer per leaf of the
+    flattened arguments, then one ``double *`` / ``int64_t *`` per leaf of the flattened result, then
+    the caller's work arrays of :attr:`CFunction.n_double` and :attr:`CFunction.n_int` elements.
+    Outputs are written after every input has been read, so an output may share memory with an input
+    of the same size and type (a state updated in place). ``packed``: the signature is instead
+    ``void name(const void *const *args, void *const *res, double *D, int64_t *I)``, the pointers in
+    two arrays (a model of hundreds of leaves). ``share``: a sub-program called from several places is
+    written once as a ``static`` function (:class:`_Shared`; the same arithmetic, less C to compile)."""
+    closed = jax.make_jaxpr(fun, static_argnums=static_argnums)(*example_args)
+    flat_args, in_tree = jax.tree_util.tree_flatten(example_args)
+    out_shapes = jax.eval_shape(fun, *example_args)
+    _, out_tree = jax.tree_util.tree_flatten(out_shapes)
+    shared = _Shared(name, closed) if share else None
+    fn = _emit_closed(closed, name, packed=packed, shared=shared)
+    fn.in_tree, fn.out_tree = in_tree, out_tree
+    if shared is not None and shared.order:
+        fn.source = "\n".join(f.source for f in shared.order) + "\n" + fn.source
+        for f in shared.order:
+            fn.primitives = {k: fn.primitives.get(k, 0) + f.primitives.get(k, 0) for k in {*fn.primitives, *f.primitives}}
+    return fn
+
+
+def _emit_closed(closed, name: str, packed: bool = False, shared: _Shared | None = None, static: bool = False) -> CFunction:
+    """The C function of a closed jaxpr (see :func:`emit_function`); ``static``: file-local."""
+    prog = _Program(shared)
+    ins = []
+    for k, v in enumerate(closed.jaxpr.invars):
+        x = Val(tuple(v.aval.shape), v.aval.dtype, arg=f"in{k}")
+        _pool(x.dtype)
+        ins.append(x)
+    outs = prog.inline(closed.jaxpr, closed.consts, ins)
+    eqns = _dead_code(prog.eqns, outs)
+    _views(eqns)
+    n_d, n_i = _allocate(eqns, outs)
+
+    w = _Writer(name)
+    counts: dict[str, int] = {}
+    w.counts = counts
+    _emit_block(w, eqns, counts)
     # the outputs, after every input was read
     params = [f"{'const double' if x.pool == 'd' else 'const int64_t'} *in{k}" for k, x in enumerate(ins)]
     for k, o in enumerate(outs):
@@ -1131,11 +1564,23 @@ def emit_function(fun, *example_args, name: str = "step", static_argnums=()) -> 
                 else f"  out{k}[0] = {expr.replace('[j]', '[0]')};"
             )
     params += ["double *D", "int64_t *I"]
-    decl = f"void {name}({', '.join(params)})"
-    body = "\n".join(w.body + stage_lines + write_lines)
+    prelude = []
+    if packed:
+        for k, x in enumerate(ins):
+            t = "const double" if x.pool == "d" else "const int64_t"
+            prelude.append(f"  {t} *in{k} = ({t} *)args[{k}];")
+        for k, o in enumerate(outs):
+            t = "double" if o.pool == "d" else "int64_t"
+            prelude.append(f"  {t} *out{k} = ({t} *)res[{k}];")
+        params = ["const void *const *args", "void *const *res", "double *D", "int64_t *I"]
+    decl = f"{'static ' if static else ''}void {name}({', '.join(params)})"
+    body = "\n".join(prelude + w.body + stage_lines + write_lines)
     unused = "  " + " ".join(f"(void)in{k};" for k in range(len(ins))) + " (void)D; (void)I;\n"
     used = set(re.findall(rf"\b{name}_t\d+\b", body))
     tables = [t for t in w.tables if re.search(rf"\b({name}_t\d+)\[", t).group(1) in used]  # type: ignore[union-attr]
+    if packed:
+        body = "\n".join(prelude) + "\n" + unused + "\n".join(w.body + stage_lines + write_lines)
+        unused = ""
     source = "\n".join(tables) + ("\n\n" if tables else "") + f"{decl} {{\n{unused}{body}\n}}\n"
     return CFunction(
         name=name,
@@ -1145,8 +1590,7 @@ def emit_function(fun, *example_args, name: str = "step", static_argnums=()) -> 
         outputs=[(o.shape, np.dtype(o.dtype)) for o in outs],
         n_double=n_d,
         n_int=n_i,
-        in_tree=in_tree,
-        out_tree=out_tree,
+        packed=packed,
         primitives=counts,
     )
 
@@ -1154,5 +1598,10 @@ def emit_function(fun, *example_args, name: str = "step", static_argnums=()) -> 
 def emit_source(functions: list[CFunction], header: str = "") -> str:
     """One C99 translation unit holding ``functions`` (and their tables), with the helpers they use."""
     parts = [header, "#include <math.h>\n#include <stdint.h>\n", _HELPERS]
+    if any("anic_erfinv(" in f.source for f in functions):
+        try:
+            parts.append(scalar_function("erf_inv", "anic_erfinv"))
+        except UnsupportedPrimitive:
+            parts.append(_ERFINV_NEWTON)
     parts += [f.source for f in functions]
     return "\n".join(p for p in parts if p)
