@@ -19,7 +19,7 @@ FLOORS = [
     ("anic.codegen",),
     ("anic.world",),
     ("anic.control",),
-    ("anic.metrics", "anic.engine"),
+    ("anic.metrics", "anic.engine", "anic.cengine"),
     ("anic.scenario",),
     ("anic.results",),
     ("anic.studies",),

@@ -12,7 +12,8 @@
     anic export PRESET|FILE.toml [--out DIR] [--prefix P] [--variant ...] [--set KEY=VALUE]...
     anic presets
 
-``--report`` on run, compare, montecarlo and tune also writes DIR/report.html (:func:`anic.write_report`).
+``--report`` on run, compare, montecarlo and tune also writes DIR/report.html (:func:`anic.write_report`);
+``--backend c`` runs their closed loops as C generated from the engine (:mod:`anic.cengine`).
 
 Exit status: 0 success, 2 bad input (one line naming the key or the flag), 3 the run diverged (``run``),
 4 the run did not regulate (``run``: a force error above the desired force, or an implausible voltage;
@@ -111,7 +112,7 @@ def cmd_run(a) -> int:
             animation = check_path(a.animate if a.animate else out / "animation.gif")
         except ValueError as e:
             raise ArgumentError("--animate", str(e)) from None
-    res = run(config=cfg, log=_log)
+    res = run(config=cfg, log=_log, backend=a.backend)
     write(res, out, figures=not a.no_figures, case=_case_of(a.scenario), log=_log, animation=animation, csv=a.csv, name=name)
     _report(a, out)
     m = res.metrics
@@ -148,7 +149,9 @@ def cmd_compare(a) -> int:
     out = Path(a.out) if a.out else Path("out") / f"compare_{Path(a.scenario).stem}"
     if out.exists() and not out.is_dir():
         raise ArgumentError("--out", f"{str(out)!r} exists and is not a directory")
-    results = compare(a.scenario, overrides, only=a.only, out=out, figures=not a.no_figures, case=_case_of(a.scenario), log=_log)
+    results = compare(
+        a.scenario, overrides, only=a.only, out=out, figures=not a.no_figures, case=_case_of(a.scenario), log=_log, backend=a.backend
+    )
     print((out / "comparison.md").read_text())
     _report(a, out)
     _log(f"wrote {out}/ (comparison.md, comparison.csv, figures/, one run directory per entry)")
@@ -184,6 +187,7 @@ def cmd_montecarlo(a) -> int:
         figures=not a.no_figures,
         devices=a.devices,
         log=_log,
+        backend=a.backend,
     )
     sys.stdout.write(summary_markdown(summary))
     _report(a, out)
@@ -221,6 +225,7 @@ def cmd_tune(a) -> int:
         devices=a.devices,
         figures=not a.no_figures,
         log=_log,
+        backend=a.backend,
     )
     sys.stdout.write((out / "report.md").read_text())
     _report(a, out)
@@ -261,8 +266,15 @@ def _args_report(rp: argparse.ArgumentParser) -> None:
     rp.add_argument("--out", metavar="FILE.html", help="where to write the page (default DIR/report.html)")
 
 
-def _report_flag(sp: argparse.ArgumentParser) -> None:
+def _output_flags(sp: argparse.ArgumentParser) -> None:
     sp.add_argument("--report", action="store_true", help="also write OUT/report.html, one self-contained page of the result")
+    sp.add_argument(
+        "--backend",
+        choices=["jax", "c"],
+        default="jax",
+        help="the engine: jax (XLA, the reference; default) or c (the same loop generated as C and compiled with the "
+        "machine's C compiler: faster, equal to rounding; docs/performance.md)",
+    )
 
 
 def cmd_presets(a) -> int:
@@ -293,7 +305,7 @@ def scenario_args(sp: argparse.ArgumentParser, *, variant: bool = True) -> None:
 
 def _args_run(r: argparse.ArgumentParser) -> None:
     scenario_args(r)
-    _report_flag(r)
+    _output_flags(r)
     r.add_argument("--out", help="output directory (default: out/<scenario>)")
     r.add_argument("--no-figures", action="store_true", help="skip the figures")
     r.add_argument(
@@ -313,7 +325,7 @@ def _args_run(r: argparse.ArgumentParser) -> None:
 
 def _args_compare(cp: argparse.ArgumentParser) -> None:
     scenario_args(cp, variant=False)
-    _report_flag(cp)
+    _output_flags(cp)
     cp.add_argument("--only", metavar="NAME,...", help="comma-separated entries (default: all; see docs/results.md)")
     cp.add_argument("--out", help="output directory (default: out/compare_<scenario>)")
     cp.add_argument("--no-figures", action="store_true", help="skip the per-entry figure sets (overlays are still drawn)")
@@ -321,7 +333,7 @@ def _args_compare(cp: argparse.ArgumentParser) -> None:
 
 def _args_montecarlo(mc: argparse.ArgumentParser) -> None:
     scenario_args(mc)
-    _report_flag(mc)
+    _output_flags(mc)
     mc.add_argument("--runs", type=int, required=True, metavar="N", help="number of runs")
     mc.add_argument("--seed", type=int, default=None, metavar="S", help="seed of the study (default: montecarlo.seed, 0)")
     mc.add_argument("--out", help="study directory (default: out/montecarlo_<scenario>); rerun with the same one to resume")
@@ -356,7 +368,7 @@ def _args_montecarlo(mc: argparse.ArgumentParser) -> None:
 
 def _args_tune(tu: argparse.ArgumentParser) -> None:
     tu.add_argument("scenario", help="preset name or path to a scenario .toml (its [tune] table and montecarlo.perturb are used)")
-    _report_flag(tu)
+    _output_flags(tu)
     tu.add_argument(
         "--set", action="append", default=[], metavar="KEY=VALUE", help="override a scenario key, e.g. --set tune.quantile=0.5 (repeatable)"
     )

@@ -27,6 +27,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
+from .. import cengine
 from ..control.reference import position_velocity
 from ..engine import Model, simulate_metrics_batch, stack
 from ..errors import ArgumentError, ConfigError
@@ -182,13 +183,15 @@ def _call(models: list[Model], mesh_: Mesh | None) -> dict[str, np.ndarray]:
 
 
 def simulate(
-    lanes: list[Model | None], width: int, mesh_: Mesh | None = None, key: str = "montecarlo.perturb"
+    lanes: list[Model | None], width: int, mesh_: Mesh | None = None, key: str = "montecarlo.perturb", backend: str = "jax"
 ) -> list[dict[str, Any] | None]:
     """Simulate a layout of lanes (None: a lane whose row is not wanted, filled with another model) in
     consecutive calls of exactly ``width`` lanes per device (``width`` x D in all; the last call is
     filled up too). A call whose lanes are all None is skipped. Returns one row (:func:`result_row`)
     per lane, None for the None lanes. A lane whose compiled structure differs from the others is a
-    :class:`ConfigError` naming ``key`` (the perturbation set, or the tuned keys)."""
+    :class:`ConfigError` naming ``key`` (the perturbation set, or the tuned keys). ``backend="c"``:
+    the lanes given run one by one in the C loop (:func:`anic.cengine.simulate_metrics_batch`, one
+    thread per core; no filler lanes, and a lane's result does not depend on its neighbours)."""
     D = 1 if mesh_ is None else int(mesh_.devices.size)
     per_call = width * D
     present = [m for m in lanes if m is not None]
@@ -204,6 +207,12 @@ def simulate(
                 "keep perturbed and tuned values away from 0",
             )
     rows: list[dict[str, Any] | None] = [None] * len(lanes)
+    if backend == "c":
+        where = [i for i, m in enumerate(lanes) if m is not None]
+        out = cengine.simulate_metrics_batch([lanes[i] for i in where])  # type: ignore[misc]
+        for pos, i in enumerate(where):
+            rows[i] = result_row(out, pos)
+        return rows
     for s in range(0, len(lanes), per_call):
         part = lanes[s : s + per_call]
         if all(m is None for m in part):

@@ -122,10 +122,12 @@ def compare(
     case: str | None = None,
     title: str | None = None,
     log: Callable[[str], None] | None = None,
+    backend: str = "jax",
 ) -> dict[str, RunResult]:
     """Run the selected entries on one scenario; write DIR/<entry>/ run directories,
     ``comparison.md``, ``comparison.csv`` and overlay figures if ``out`` is given. The entries' figures are
-    titled ``case`` (a preset's name), else ``title``, else the scenario file's name."""
+    titled ``case`` (a preset's name), else ``title``, else the scenario file's name. ``backend``: the
+    engine of every entry's run (:func:`anic.run`)."""
     say = log or (lambda s: None)
     title = Path(str(source)).stem if title is None else title
     names = select(only)
@@ -143,7 +145,7 @@ def compare(
             skipped[name] = str(e)
             say(f"[{i}/{len(names)}] {name}: not applicable here: {e}")
             continue
-        res = run(config=c, model=m)
+        res = run(config=c, model=m, backend=backend)
         results[name] = res
         if out is not None:
             write(res, Path(out) / name, figures=figures, case=case, name=title)

@@ -44,6 +44,7 @@ from ..scenario.resolve import resolve, to_toml
 from ..scenario.specs import Spec, parameter_columns, parse_spec
 from .batch import Draw, check_draws, invalid_row, mesh, prepare, reference_depth, simulate
 from .progress import Progress
+from .single import check_backend
 from .store import atomic_write, check_dir, config_digest, jax_version, json_default, read_parquet, wilson, write_parquet
 
 __all__ = ["DEFAULT_BATCH", "DEFAULT_CHUNK", "read_rows", "run_chunk", "run_study", "success_of", "summarize"]
@@ -55,9 +56,12 @@ DEFAULT_BATCH = 32
 # --------------------------------------------------------------------------- the definition and its chunks
 
 
-def _definition(base: dict, specs: list[str], seed: int, runs: int, chunk: int, batch: int, vary: bool, devices: int = 1) -> dict:
+def _definition(
+    base: dict, specs: list[str], seed: int, runs: int, chunk: int, batch: int, vary: bool, devices: int = 1, backend: str = "jax"
+) -> dict:
     digest = config_digest(base, "montecarlo.")
     return {
+        "backend": backend,
         "anic_version": __version__,
         "seed": seed,
         "runs": runs,
@@ -103,7 +107,8 @@ def run_chunk(study: dict, c: int, draws: dict[int, Draw] | None = None) -> list
         draws = {i: _draw(study, specs, i) for i in chunk_runs(study, c)}
     groups = sorted({i // W for i, d in draws.items() if d.model is not None})
     lanes = [draws[i].model if i in draws else None for g in groups for i in range(g * W, (g + 1) * W)]
-    rows = simulate(lanes, W, mesh(study.get("devices", 1)))
+    backend = study.get("backend", "jax")
+    rows = simulate(lanes, W, mesh(study.get("devices", 1)) if backend == "jax" else None, backend=backend)
     by_run = {i: row for i, row in zip((i for g in groups for i in range(g * W, (g + 1) * W)), rows) if row is not None}
     F_on = float(study["base"]["controller.contact_force_on"])
     return [
@@ -307,7 +312,7 @@ class _Progress:
 
 def _check_out(out: Path, definition: dict) -> bool:
     """Create or check the study directory; True if it resumes an existing study."""
-    order = ["runs", "seed", "perturb", "chunk", "batch", "devices", "vary_sensor_seed", "base_config_sha256", "anic_version"]
+    order = ["runs", "seed", "perturb", "chunk", "batch", "devices", "backend", "vary_sensor_seed", "base_config_sha256", "anic_version"]
     return check_dir(out, definition, "study", "Monte Carlo study", order)
 
 
@@ -339,6 +344,7 @@ def run_study(
     scheduler_timeout: float = 20.0,
     log: Callable[[str], None] | None = None,
     progress: bool | None = None,
+    backend: str = "jax",
 ) -> dict:
     """Run (or resume) a Monte Carlo study into ``out`` and return its summary (summary.json).
 
@@ -347,8 +353,12 @@ def run_study(
     :class:`anic.ConfigError` on a bad scenario or spec (or draws that are all invalid), :class:`anic.ArgumentError`
     on a bad argument, :class:`anic.StudyDirError` for an ``out`` that holds something else; nothing is
     written before these checks.
-    ``progress``: a progress bar on stderr (None: when stderr is a terminal; else ``log`` gets a line per chunk)."""
+    ``progress``: a progress bar on stderr (None: when stderr is a terminal; else ``log`` gets a line per chunk).
+    ``backend``: ``"jax"`` (batches of ``batch`` lanes under vmap, over ``devices``) or ``"c"`` (every run
+    alone in the C loop, a thread per core; ``batch`` and ``devices`` then only group the work). Part of
+    the study's definition: the two round differently (a vmapped lane and a single run part in the last bits)."""
     say = log or (lambda s: None)
+    check_backend(backend)
     ov = dict(overrides or {})
     if seed is not None:
         ov["montecarlo.seed"] = seed
@@ -389,6 +399,7 @@ def run_study(
         "batch": W,
         "vary_sensor_seed": vary,
         "devices": devices,
+        "backend": backend,
     }
     # the rule for invalid draws, before anything is written: the draws of the first chunk
     first = {i: _draw(study, specs, i) for i in chunk_runs(study, 0)}
@@ -398,7 +409,7 @@ def run_study(
         lambda m: say(f"montecarlo: {m}"),
         "fix the perturbation set (montecarlo.perturb / --perturb) so that its draws fit this scenario",
     )
-    definition = _definition(base, [s.text for s in specs], seed_, runs, chunk, W, vary, devices)
+    definition = _definition(base, [s.text for s in specs], seed_, runs, chunk, W, vary, devices, backend)
     dhash = _definition_hash(definition)
     out = Path(out)
     resumed = _check_out(out, definition)

@@ -10,7 +10,9 @@ from typing import Any
 import jax
 import numpy as np
 
+from .. import cengine
 from ..engine import Model, compiled
+from ..errors import ArgumentError
 from ..metrics import compute
 from ..results.rundir import RunResult
 from ..scenario.build import build
@@ -27,6 +29,7 @@ def run(
     config: dict[str, Any] | None = None,
     model: Model | None = None,
     log: Callable[[str], None] | None = None,
+    backend: str = "jax",
     **ablation,
 ) -> RunResult:
     """Resolve a scenario, simulate it and compute its metrics.
@@ -36,13 +39,16 @@ def run(
     to skip resolution, and ``model`` (built from that config, possibly with other blocks,
     e.g. a baseline controller) to skip building. Extra keywords (``true_states``,
     ``observer_learn``, ``controller_learn``, ``robust``) are passed to :func:`anic.build`.
+    ``backend``: ``"jax"`` (the engine compiled by XLA, the reference) or ``"c"`` (the same loop
+    generated as C, :mod:`anic.cengine`: equal to rounding, docs/performance.md).
     Raises :class:`anic.ConfigError` on bad input.
     """
+    check_backend(backend)
     cfg = config if config is not None else resolve(source, overrides, variant)
     say = log or (lambda s: None)
     m = model if model is not None else build(cfg, **ablation)
     t0 = time.perf_counter()
-    fn, fresh = compiled(m)
+    fn, fresh = compiled(m) if backend == "jax" else cengine.program(m, "run")
     t_compile = time.perf_counter() - t0
     if fresh:
         say(f"compiled in {t_compile:.2f} s")
@@ -57,4 +63,12 @@ def run(
     )
     metrics["wall_time_s"] = wall
     metrics["compile_time_s"] = t_compile if fresh else 0.0
+    metrics["backend"] = backend
     return RunResult(cfg, sig, weights, metrics, m)
+
+
+def check_backend(backend: str) -> str:
+    """``backend`` if it is one of :data:`anic.cengine.BACKENDS`, else an :class:`ArgumentError`."""
+    if backend not in cengine.BACKENDS:
+        raise ArgumentError("--backend", f"expected one of {', '.join(cengine.BACKENDS)}, got {backend!r}")
+    return backend

@@ -58,6 +58,7 @@ from ..scenario.specs import Dimension, parse_dimension, parse_spec, parse_weigh
 from .batch import Draw, check_draws, invalid_row, mesh, prepare, simulate
 from .montecarlo import success_of
 from .progress import Progress
+from .single import check_backend
 from .store import (
     atomic_write,
     check_dir,
@@ -216,8 +217,8 @@ def _check_measures(rows: list[dict], weights: dict[str, float], pose: bool, wha
 class _Evaluator:
     """Builds runs (candidate overrides, draw) and simulates them in calls of exactly W lanes."""
 
-    def __init__(self, base: dict, width: int, devices: int = 1):
-        self.base, self.W, self.D = base, width, devices
+    def __init__(self, base: dict, width: int, devices: int = 1, backend: str = "jax"):
+        self.base, self.W, self.D, self.backend = base, width, devices, backend
         self.specs = [parse_spec(s) for s in base["montecarlo.perturb"]]
 
     def build(self, jobs: list[tuple[dict, int]]) -> list[Draw]:
@@ -229,7 +230,8 @@ class _Evaluator:
         (split over the D devices, W % D == 0)."""
         idx = [j for j, d in enumerate(built) if d.model is not None]
         rows = [invalid_row(d.reason) for d in built]
-        out = simulate([built[j].model for j in idx], self.W // self.D, mesh(self.D), key="tune.keys")
+        jx = self.backend == "jax"
+        out = simulate([built[j].model for j in idx], self.W // self.D, mesh(self.D) if jx else None, key="tune.keys", backend=self.backend)
         for j, r in zip(idx, out):
             assert r is not None  # every lane passed is a model
             rows[j] = r
@@ -276,9 +278,10 @@ def _rows_stats(rows: list[dict], cfg: dict, weights: dict, pose: bool, q: float
     return out
 
 
-def _definition(base: dict, dims: list[Dimension], weights: dict, K: int, M: int, P: int, devices: int) -> dict:
+def _definition(base: dict, dims: list[Dimension], weights: dict, K: int, M: int, P: int, devices: int, backend: str = "jax") -> dict:
     digest = config_digest(base, "tune.")
     return {
+        "backend": backend,
         "anic_version": __version__,
         "controller": base["controller.kind"],
         "keys": [d.text for d in dims],
@@ -356,6 +359,7 @@ def tune(
     figures: bool = True,
     log: Callable[[str], None] | None = None,
     progress: bool | None = None,
+    backend: str = "jax",
 ) -> dict:
     """Tune (or resume tuning) the gains of ``source`` into ``out``; returns the summary (tune.json).
 
@@ -408,10 +412,10 @@ def tune(
             f"the {W} lanes of a generation (population {P} x {K} draws) do not split over {devices} devices; "
             "choose a population or draws that make P K a multiple of it",
         )
-    definition = _definition(base, dims, weights, K, M, P, devices)
+    definition = _definition(base, dims, weights, K, M, P, devices, backend)
     out = Path(out)
     state = _check_out(out, definition)
-    ev = _Evaluator(base, W, devices)
+    ev = _Evaluator(base, W, devices, check_backend(backend))
     base_jobs: list[tuple[dict, int]] = [({}, i) for i in range(K)] + [({}, HELDOUT_OFFSET + j) for j in range(M)]
     penalty = base["tune.divergence_penalty"]
     stats = lambda rows: _rows_stats(rows, base, weights, pose, base["tune.quantile"])  # noqa: E731
