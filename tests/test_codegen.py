@@ -207,6 +207,21 @@ def test_a_sub_program_called_from_several_places_is_one_shared_function():
         np.testing.assert_allclose(g, np.asarray(w), rtol=1e-12, atol=1e-12)
 
 
+def test_an_operation_repeated_on_the_same_values_is_computed_once():
+    """Common subexpressions (the arm's sin q in fk, J, M and the bias): one statement per distinct
+    operation on the same values; a different operand or parameter is its own statement."""
+
+    def f(x, v):
+        a = jnp.sin(x) * jnp.sin(x) + jnp.sin(2 * x)
+        b = jax.jit(lambda y: jnp.cos(y).sum(axis=0))(x) + jax.jit(lambda y: jnp.cos(y).sum(axis=0))(x) + jnp.cos(x).sum(axis=1)[0]
+        return a, b
+
+    fn = emit_function(f, X, V, name="t_cse")
+    assert fn.primitives["sin"] == 2 and fn.primitives["cos"] == 1 and fn.primitives["reduce_sum"] == 2
+    for g, w in zip(jax.tree_util.tree_leaves(CallableC(fn)(X, V)), jax.tree_util.tree_leaves(jax.jit(f)(X, V))):
+        np.testing.assert_allclose(g, np.asarray(w), rtol=1e-13, atol=1e-13)
+
+
 def test_a_state_updated_in_place_reads_every_input_first():
     """The generated function writes its outputs after reading every input, so a caller may pass the
     same buffer as input and output (the controller's state); a passed-through input too."""

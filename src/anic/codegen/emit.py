@@ -213,7 +213,7 @@ class _Program:
     def __init__(self, shared: _Shared | None = None):
         self.eqns: list[Eqn] = []
         self.shared = shared
-        self.calls: dict = {}  # (callee, inputs) -> outputs: a call repeated on the same values is made once
+        self.calls: dict = {}  # (operation or callee, input ids) -> (inputs, outputs): repeated on the same values, made once
 
     # the values of one jaxpr, with its inputs bound to ``args`` (Vals)
     def inline(self, jaxpr, consts, args) -> list:
@@ -294,7 +294,12 @@ class _Program:
             vals = e.primitive.bind(*[x.const for x in ins], **e.params)
             vals = vals if e.primitive.multiple_results else [vals]
             return [_constant(np.asarray(v)) for v in vals]
+        key = _cse_key(name, ins, e.params)
+        if key is not None and key in self.calls:  # the same operation on the same values: computed once
+            return self.calls[key][1]
         self.eqns.append(Eqn(name, ins, outs, dict(e.params), e.primitive))
+        if key is not None:
+            self.calls[key] = (ins, outs)  # the inputs held: their ids stay theirs
         return outs
 
     def key_move(self, e, ins) -> list:
@@ -361,18 +366,48 @@ class _Program:
         assert self.shared is not None
         key = (id(closed), tuple(id(x) for x in ins))
         if key in self.calls:
-            return self.calls[key]
+            return self.calls[key][1]
         fn = self.shared.function(closed)
         outs = [Val(tuple(v.aval.shape), v.aval.dtype) for v in closed.jaxpr.outvars]
         scratch = [Val((max(fn.n_double, 1),), np.dtype(np.float64)), Val((max(fn.n_int, 1),), np.dtype(np.int64))]
         self.eqns.append(Eqn("call", ins, outs + scratch, {"fn": fn}))
-        self.calls[key] = outs
+        self.calls[key] = (ins, outs)
         return outs
 
     def add(self, prim, ins, like, params) -> list:
         outs = [Val(tuple(v.shape), v.dtype) for v in like]
         self.eqns.append(Eqn(prim, ins, outs, params))
         return outs
+
+
+_SIMPLE = (bool, int, float, str, type(None), np.dtype, np.generic)
+
+
+def _cse_key(name: str, ins: list, params: dict):
+    """What identifies an equation for common-subexpression elimination (the arm's sin q, cos q,
+    evaluated by fk, J, M and the bias alike): the primitive, its parameters and the identity of its
+    input values; None where a parameter is not a plain value (a jaxpr, an array) or the primitive
+    draws random numbers."""
+    if name in ("rng_bit_generator", "random_bits", "remap", "rng_uniform"):
+        return None
+    items = []
+    for k, v in sorted(params.items()):
+        if isinstance(v, tuple) and all(
+            isinstance(x, _SIMPLE) or (isinstance(x, tuple) and all(isinstance(y, _SIMPLE) for y in x)) for x in v
+        ):
+            items.append((k, v))
+        elif isinstance(v, _SIMPLE) or type(v).__name__ in (
+            "GatherDimensionNumbers",
+            "ScatterDimensionNumbers",
+            "GatherScatterMode",
+            "RoundingMethod",
+            "Precision",
+            "DotAlgorithmPreset",
+        ):
+            items.append((k, repr(v)))
+        else:
+            return None
+    return (name, tuple(id(x) for x in ins), tuple(items))
 
 
 #: the loop variables handed out (unique names for nested and successive scans of one emission)
