@@ -130,6 +130,8 @@ def test_a_monte_carlo_study_in_c_gives_each_runs_engine_metrics(tmp_path):
             assert (np.isnan(w) and np.isnan(got[k])) or got[k] == pytest.approx(w, rel=1e-9, abs=1e-12), (i, k)
     defn = (tmp_path / "mc" / "manifest.json").read_text()
     assert '"backend": "c"' in defn
+    with pytest.raises(anic.StudyDirError, match="backend"):  # resumed with the other backend: refused
+        run_study("case1", ov, runs=4, out=tmp_path / "mc", batch=2, chunk=4, figures=False, backend="jax")
 
 
 def test_the_c_refuses_inputs_of_another_shape_and_a_bad_worker_count(monkeypatch):

@@ -1539,7 +1539,8 @@ def emit_function(fun, *example_args, name: str = "step", static_argnums=(), pac
     Outputs are written after every input has been read, so an output may share memory with an input
     of the same size and type (a state updated in place). ``packed``: the signature is instead
     ``void name(const void *const *args, void *const *res, double *D, int64_t *I)``, the pointers in
-    two arrays (a model of hundreds of leaves). ``share``: a sub-program called from several places is
+    two arrays (a model of hundreds of leaves), and its pointers are ``restrict``: no output may then
+    share memory with an input. The work arrays never alias anything. ``share``: a sub-program called from several places is
     written once as a ``static`` function (:class:`_Shared`; the same arithmetic, less C to compile)."""
     closed = jax.make_jaxpr(fun, static_argnums=static_argnums)(*example_args)
     flat_args, in_tree = jax.tree_util.tree_flatten(example_args)
@@ -1573,9 +1574,12 @@ def _emit_closed(closed, name: str, packed: bool = False, shared: _Shared | None
     w.counts = counts
     _emit_block(w, eqns, counts)
     # the outputs, after every input was read
-    params = [f"{'const double' if x.pool == 'd' else 'const int64_t'} *in{k}" for k, x in enumerate(ins)]
+    # restrict: the work arrays never alias anything; a shared (static) function's arguments are disjoint
+    # slots of its caller's work; the packed entry's arrays are the caller's own (anic.cengine)
+    rs = "restrict " if static else ""
+    params = [f"{'const double' if x.pool == 'd' else 'const int64_t'} *{rs}in{k}" for k, x in enumerate(ins)]
     for k, o in enumerate(outs):
-        params.append(f"{'double' if o.pool == 'd' else 'int64_t'} *out{k}")
+        params.append(f"{'double' if o.pool == 'd' else 'int64_t'} *{rs}out{k}")
     copies = []
     for k, o in enumerate(outs):
         if o.size == 0:
@@ -1598,16 +1602,16 @@ def _emit_closed(closed, name: str, packed: bool = False, shared: _Shared | None
                 if o.size > 1
                 else f"  out{k}[0] = {expr.replace('[j]', '[0]')};"
             )
-    params += ["double *D", "int64_t *I"]
+    params += ["double *restrict D", "int64_t *restrict I"]
     prelude = []
     if packed:
         for k, x in enumerate(ins):
             t = "const double" if x.pool == "d" else "const int64_t"
-            prelude.append(f"  {t} *in{k} = ({t} *)args[{k}];")
+            prelude.append(f"  {t} *restrict in{k} = ({t} *)args[{k}];")
         for k, o in enumerate(outs):
             t = "double" if o.pool == "d" else "int64_t"
-            prelude.append(f"  {t} *out{k} = ({t} *)res[{k}];")
-        params = ["const void *const *args", "void *const *res", "double *D", "int64_t *I"]
+            prelude.append(f"  {t} *restrict out{k} = ({t} *)res[{k}];")
+        params = ["const void *const *args", "void *const *res", "double *restrict D", "int64_t *restrict I"]
     decl = f"{'static ' if static else ''}void {name}({', '.join(params)})"
     body = "\n".join(prelude + w.body + stage_lines + write_lines)
     unused = "  " + " ".join(f"(void)in{k};" for k in range(len(ins))) + " (void)D; (void)I;\n"
