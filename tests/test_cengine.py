@@ -147,3 +147,39 @@ def test_the_c_refuses_inputs_of_another_shape_and_a_bad_worker_count(monkeypatc
         cengine.workers()
     monkeypatch.setenv("ANIC_C_WORKERS", "3")
     assert cengine.workers() == 3
+
+
+@pytest.mark.slow
+def test_a_tuning_in_c_scores_the_candidates_as_the_engine_does(tmp_path):
+    """``anic tune --backend c``: the same candidates (same seed) scored within the rounding a vmapped
+    JAX lane and a single run part by (~1e-4 of a force metric; module docstring)."""
+    from anic.studies import tune as tu
+
+    ov = {"simulation.duration": 6.0, "tune.keys": ["controller.Lambda_free=[0.2, 50]"]}
+    kw = dict(population=4, draws=2, heldout=2, figures=False, generations=1)
+    s_c = tu.tune("case1", ov, out=tmp_path / "c", backend="c", **kw)
+    s_j = tu.tune("case1", ov, out=tmp_path / "j", **kw)
+    h_c, h_j = tu.read_history(tmp_path / "c"), tu.read_history(tmp_path / "j")
+    assert len(h_c) == len(h_j) == 4
+    for a, b in zip(h_c, h_j):
+        assert a["objective"] == pytest.approx(b["objective"], rel=1e-3)
+    assert s_c["before"]["train"]["objective"] == pytest.approx(s_j["before"]["train"]["objective"], rel=1e-3)
+    assert '"backend": "c"' in (tmp_path / "c" / "manifest.json").read_text()
+    with pytest.raises(anic.ArgumentError, match="`--backend`"):
+        tu.tune("case1", ov, out=tmp_path / "x", backend="gpu", **kw)
+
+
+@pytest.mark.slow
+def test_a_comparison_in_c_gives_the_engines_metrics_per_entry():
+    """``anic compare --backend c``: each entry (here the ANIC and a baseline of another structure, each
+    compiled to its own C) gives the metrics of its JAX run."""
+    from anic.studies.compare import compare
+
+    ov = {"simulation.duration": 3.0}
+    got = compare("case1", ov, only="anic,impedance_ct", backend="c")
+    want = compare("case1", ov, only="anic,impedance_ct")
+    assert set(got) == set(want) == {"anic", "impedance_ct"}
+    for name in got:
+        assert got[name].metrics["backend"] == "c"
+        for k in ("rms_pos_err_free_m", "max_abs_voltage_V", "rms_voltage_step_V"):
+            assert got[name].metrics[k] == pytest.approx(want[name].metrics[k], rel=1e-9), (name, k)
