@@ -390,7 +390,7 @@ def _cse_key(name: str, ins: list, params: dict):
     draws random numbers."""
     if name in ("rng_bit_generator", "random_bits", "remap", "rng_uniform"):
         return None
-    items = []
+    items: list[tuple[str, Any]] = []
     for k, v in sorted(params.items()):
         if isinstance(v, tuple) and all(
             isinstance(x, _SIMPLE) or (isinstance(x, tuple) and all(isinstance(y, _SIMPLE) for y in x)) for x in v
