@@ -99,7 +99,8 @@ def test_anic_run_and_the_cli_take_the_c_backend(tmp_path, capsys):
     cfg = anic.resolve("case1", {"simulation.duration": 3.0})
     res_c = anic.run(config=cfg, backend="c")
     res_j = anic.run(config=cfg)
-    assert res_c.metrics["backend"] == "c" and res_j.metrics["backend"] == "jax"
+    assert res_c.backend == "c" and res_j.backend == "jax"
+    assert all(not isinstance(v, str) for v in res_c.metrics.values())  # metrics stay numbers
     for k in ("rms_pos_err_free_m", "rms_vel_obs_err_rad_s", "rms_current_obs_err_A", "max_abs_voltage_V"):
         assert res_c.metrics[k] == pytest.approx(res_j.metrics[k], rel=1e-9), k
     assert main(["run", "case1", "--set", "simulation.duration=1.0", "--backend", "c", "--no-figures", "--out", str(tmp_path / "r")]) == 0
@@ -180,6 +181,6 @@ def test_a_comparison_in_c_gives_the_engines_metrics_per_entry():
     want = compare("case1", ov, only="anic,impedance_ct")
     assert set(got) == set(want) == {"anic", "impedance_ct"}
     for name in got:
-        assert got[name].metrics["backend"] == "c"
+        assert got[name].backend == "c"
         for k in ("rms_pos_err_free_m", "max_abs_voltage_V", "rms_voltage_step_V"):
             assert got[name].metrics[k] == pytest.approx(want[name].metrics[k], rel=1e-9), (name, k)

@@ -48,6 +48,7 @@ class RunResult:
     weights: dict[str, np.ndarray]
     metrics: dict[str, Any]
     model: Model = field(repr=False)
+    backend: str = "jax"  # the engine that ran it (anic.run's backend); written to metrics.json
 
     @property
     def variant(self) -> str:
@@ -99,7 +100,7 @@ def write(
     say = log or (lambda s: None)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    metrics = {"anic_version": __version__, "variant": result.variant, **result.metrics}
+    metrics = {"anic_version": __version__, "variant": result.variant, "backend": result.backend, **result.metrics}
     (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
     (out / "metrics_units.json").write_text(
         json.dumps({k: {"unit": u, "description": d} for k, (u, d) in METRICS.items()}, indent=2) + "\n"

@@ -63,8 +63,7 @@ def run(
     )
     metrics["wall_time_s"] = wall
     metrics["compile_time_s"] = t_compile if fresh else 0.0
-    metrics["backend"] = backend
-    return RunResult(cfg, sig, weights, metrics, m)
+    return RunResult(cfg, sig, weights, metrics, m, backend)
 
 
 def check_backend(backend: str) -> str:
