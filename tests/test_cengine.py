@@ -105,6 +105,7 @@ def test_anic_run_and_the_cli_take_the_c_backend(tmp_path, capsys):
         assert res_c.metrics[k] == pytest.approx(res_j.metrics[k], rel=1e-9), k
     assert main(["run", "case1", "--set", "simulation.duration=1.0", "--backend", "c", "--no-figures", "--out", str(tmp_path / "r")]) == 0
     assert '"backend": "c"' in (tmp_path / "r" / "metrics.json").read_text()
+    assert "generating the loop's C" in capsys.readouterr().err  # a 1 s run: a structure not built before
     with pytest.raises(anic.ArgumentError, match="`--backend`"):
         anic.run(config=cfg, backend="cuda")
     with pytest.raises(SystemExit) as exc:
@@ -115,8 +116,10 @@ def test_anic_run_and_the_cli_take_the_c_backend(tmp_path, capsys):
 def test_a_monte_carlo_study_in_c_gives_each_runs_engine_metrics(tmp_path):
     """Four drawn plants through the C study, each against the engine's single run of its model."""
     ov = {"simulation.duration": 2.0}
-    summary = run_study("case1", ov, runs=4, out=tmp_path / "mc", batch=2, chunk=4, figures=False, backend="c")
+    logs: list[str] = []
+    summary = run_study("case1", ov, runs=4, out=tmp_path / "mc", batch=2, chunk=4, figures=False, backend="c", log=logs.append)
     assert summary["runs"] == 4
+    assert any("the C backend" in line for line in logs)
     rows = {r["run"]: r for r in read_rows(tmp_path / "mc")}
     base = anic.resolve("case1", ov)
     specs = [parse_spec(s) for s in base["montecarlo.perturb"]]
@@ -135,7 +138,7 @@ def test_a_monte_carlo_study_in_c_gives_each_runs_engine_metrics(tmp_path):
         run_study("case1", ov, runs=4, out=tmp_path / "mc", batch=2, chunk=4, figures=False, backend="jax")
 
 
-def test_the_c_refuses_inputs_of_another_shape_and_a_bad_worker_count(monkeypatch):
+def test_the_c_refuses_inputs_of_another_shape_and_a_bad_worker_count(monkeypatch, tmp_path):
     m = anic.build(anic.resolve("case1", {"simulation.duration": 3.0}))
     fn, _ = cengine.program(m, "run")  # built by the first test of this file
     leaves, tree = jax.tree_util.tree_flatten(m)
@@ -146,6 +149,9 @@ def test_the_c_refuses_inputs_of_another_shape_and_a_bad_worker_count(monkeypatc
     monkeypatch.setenv("ANIC_C_WORKERS", "two")
     with pytest.raises(anic.ArgumentError, match="ANIC_C_WORKERS"):
         cengine.workers()
+    with pytest.raises(anic.ArgumentError, match="ANIC_C_WORKERS"):  # a study refuses it before writing anything
+        run_study("case1", {"simulation.duration": 2.0}, runs=2, out=tmp_path / "mc", figures=False, backend="c")
+    assert not (tmp_path / "mc").exists()
     monkeypatch.setenv("ANIC_C_WORKERS", "3")
     assert cengine.workers() == 3
 

@@ -32,7 +32,7 @@ from .codegen.emit import emit_function
 from .engine import Model, Run, _run, _run_metrics
 from .errors import ArgumentError
 
-__all__ = ["BACKENDS", "program", "simulate", "simulate_metrics_batch", "workers"]
+__all__ = ["BACKENDS", "cached", "program", "simulate", "simulate_metrics_batch", "workers"]
 
 #: the engines a run or a study can use
 BACKENDS = ("jax", "c")
@@ -45,6 +45,11 @@ _LOCK = threading.Lock()
 def _key(kind: str, m: Model):
     leaves, tree = jax.tree_util.tree_flatten(m)
     return kind, tree, tuple((np.shape(x), np.dtype(getattr(x, "dtype", np.float64)).str) for x in leaves)
+
+
+def cached(m: Model, kind: str = "run") -> bool:
+    """Whether :func:`program` has ``m``'s structure compiled in this process already."""
+    return _key(kind, m) in _PROGRAMS
 
 
 def program(m: Model, kind: str = "run") -> tuple[CallableC, bool]:

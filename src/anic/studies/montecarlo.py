@@ -35,6 +35,7 @@ from typing import Any
 import numpy as np
 import pyarrow as pa
 
+from .. import cengine
 from .._version import __version__
 from ..errors import ArgumentError
 from ..metrics import METRICS, ONLINE_KEYS, empty_window_hint, regulation_problems, task_lacks
@@ -359,6 +360,7 @@ def run_study(
     the study's definition: the two round differently (a vmapped lane and a single run part in the last bits)."""
     say = log or (lambda s: None)
     check_backend(backend)
+    threads = cengine.workers() if backend == "c" else 0  # a bad $ANIC_C_WORKERS: refused before anything is written
     ov = dict(overrides or {})
     if seed is not None:
         ov["montecarlo.seed"] = seed
@@ -441,6 +443,10 @@ def run_study(
             f"montecarlo: {runs} runs x {base['simulation.duration']:g} s in {nc} chunks of {chunk} "
             f"(batch width {W}{f', {devices} devices' if devices > 1 else ''}{', on ' + scheduler if scheduler else ''}); {len(todo)} chunks to run"
         )
+        if backend == "c" and todo:
+            say(
+                f"montecarlo: the C backend, {threads} threads; the first chunk generates and compiles the loop's C (once per model structure)"
+            )
         prog = _Progress(runs, sum(len(v) for v in rows_of.values()), say, progress)
         t0 = time.perf_counter()
         if client is None:

@@ -47,6 +47,8 @@ def run(
     cfg = config if config is not None else resolve(source, overrides, variant)
     say = log or (lambda s: None)
     m = model if model is not None else build(cfg, **ablation)
+    if backend == "c" and not cengine.cached(m, "run"):
+        say("generating the loop's C and compiling it (once per model structure; an arm takes up to a minute or two)")
     t0 = time.perf_counter()
     fn, fresh = compiled(m) if backend == "jax" else cengine.program(m, "run")
     t_compile = time.perf_counter() - t0
