@@ -1217,38 +1217,31 @@ def _emit_scatter(w: _Writer, e: Eqn) -> None:
     w.body.append(f"  for (int j = 0; j < {upd.size}; j++) {{ {' '.join(lines)} }}")
 
 
-def _emit_dynamic_slice(w: _Writer, e: Eqn) -> None:
-    op, starts = e.ins[0], e.ins[1:]
-    out = e.outs[0]
+def _window(w: _Writer, op: Val, window: tuple, starts: list) -> tuple[str, str]:
+    """A window of shape ``window`` in ``op`` at run-time ``starts`` clamped into range (XLA's rule):
+    the C expression of its first element's offset and the table of its elements' offsets from there."""
     ost = _strides(op.shape)
-    rel = [sum(ost[d] * i for d, i in enumerate(idx)) for idx in np.ndindex(*out.shape)]
+    rel = [sum(ost[d] * i for d, i in enumerate(idx)) for idx in np.ndindex(*window)]
     parts = []
     for d, s in enumerate(starts):
-        lim = int(op.shape[d]) - int(out.shape[d])
+        lim = int(op.shape[d]) - int(window[d])
         a = w.at(s, "0")
         parts.append(f"({ost[d]} * ((int64_t)({a}) < 0 ? 0 : ((int64_t)({a}) > {lim} ? {lim} : (int64_t)({a}))))")
-    tr = w.table(rel)
-    w.body.append(
-        f"  {{ int64_t f0 = {' + '.join(parts) or '0'}; for (int j = 0; j < {out.size}; j++) {w.ref(out)}[j] = {w.at(op, f'f0 + {tr}[j]')}; }}"
-    )
+    return " + ".join(parts) or "0", w.table(rel)
+
+
+def _emit_dynamic_slice(w: _Writer, e: Eqn) -> None:
+    op, out = e.ins[0], e.outs[0]
+    f0, tr = _window(w, op, out.shape, e.ins[1:])
+    w.body.append(f"  {{ int64_t f0 = {f0}; for (int j = 0; j < {out.size}; j++) {w.ref(out)}[j] = {w.at(op, f'f0 + {tr}[j]')}; }}")
 
 
 def _emit_dynamic_update_slice(w: _Writer, e: Eqn) -> None:
-    op, upd, starts = e.ins[0], e.ins[1], e.ins[2:]
-    out = e.outs[0]
+    op, upd, out = e.ins[0], e.ins[1], e.outs[0]
     O = w.ref(out)
     w.loop(out.size, f"{O}[j] = {w.at(op, 'j')};")
-    ost = _strides(op.shape)
-    rel = [sum(ost[d] * i for d, i in enumerate(idx)) for idx in np.ndindex(*upd.shape)]
-    parts = []
-    for d, s in enumerate(starts):
-        lim = int(op.shape[d]) - int(upd.shape[d])
-        a = w.at(s, "0")
-        parts.append(f"({ost[d]} * ((int64_t)({a}) < 0 ? 0 : ((int64_t)({a}) > {lim} ? {lim} : (int64_t)({a}))))")
-    tr = w.table(rel)
-    w.body.append(
-        f"  {{ int64_t f0 = {' + '.join(parts) or '0'}; for (int j = 0; j < {upd.size}; j++) {O}[f0 + {tr}[j]] = {w.at(upd, 'j')}; }}"
-    )
+    f0, tr = _window(w, op, upd.shape, e.ins[2:])
+    w.body.append(f"  {{ int64_t f0 = {f0}; for (int j = 0; j < {upd.size}; j++) {O}[f0 + {tr}[j]] = {w.at(upd, 'j')}; }}")
 
 
 def _emit_sort(w: _Writer, e: Eqn) -> None:
