@@ -174,6 +174,7 @@ def test_a_tuning_in_c_scores_the_candidates_as_the_engine_does(tmp_path):
     assert '"backend": "c"' in (tmp_path / "c" / "manifest.json").read_text()
     with pytest.raises(anic.ArgumentError, match="`--backend`"):
         tu.tune("case1", ov, out=tmp_path / "x", backend="gpu", **kw)
+    assert not (tmp_path / "x").exists()  # refused before anything is written
 
 
 @pytest.mark.slow

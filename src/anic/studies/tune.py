@@ -45,6 +45,7 @@ import numpy as np
 import pyarrow as pa
 from cmaes import CMA
 
+from .. import cengine
 from .._version import __version__
 from ..errors import ArgumentError, ConfigError
 from ..metrics import empty_window_hint, task_lacks
@@ -412,10 +413,13 @@ def tune(
             f"the {W} lanes of a generation (population {P} x {K} draws) do not split over {devices} devices; "
             "choose a population or draws that make P K a multiple of it",
         )
+    check_backend(backend)
+    if backend == "c":
+        cengine.workers()  # a bad $ANIC_C_WORKERS: refused before anything is written
     definition = _definition(base, dims, weights, K, M, P, devices, backend)
     out = Path(out)
     state = _check_out(out, definition)
-    ev = _Evaluator(base, W, devices, check_backend(backend))
+    ev = _Evaluator(base, W, devices, backend)
     base_jobs: list[tuple[dict, int]] = [({}, i) for i in range(K)] + [({}, HELDOUT_OFFSET + j) for j in range(M)]
     penalty = base["tune.divergence_penalty"]
     stats = lambda rows: _rows_stats(rows, base, weights, pose, base["tune.quantile"])  # noqa: E731
