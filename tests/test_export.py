@@ -110,7 +110,7 @@ def test_every_sample_of_a_50_s_run_gives_the_jax_voltages_and_state(name, overr
         x, mon, failed, u, x2 = (np.asarray(v) for v in (x, mon, failed, u, x2))
         u_c, x_c = np.empty_like(u), np.empty_like(x2)
         for j in range(len(u)):
-            be._state[:nx], be._state[nx : nx + 3] = x[j], mon[j]
+            be._state[:nx], be._state[nx : nx + len(Monitor._fields)] = x[j], mon[j]
             be._ints[:2] = int(failed[j]), start + j
             u_c[j] = be.step(inputs[1][start + j], inputs[2][start + j], inputs[3][start + j])[0]
             x_c[j] = be.x

@@ -16,8 +16,9 @@
 ``--backend c`` runs their closed loops as C generated from the engine (:mod:`anic.cengine`).
 
 Exit status: 0 success, 2 bad input (one line naming the key or the flag), 3 the run diverged (``run``),
-4 the run did not regulate (``run``: a force error above the desired force, or an implausible voltage;
-metrics.json's ``not_regulating`` and ``regulation_problems``).
+4 the run did not regulate (``run``: a force error RMS in contact above ``simulation.force_err_fraction``
+(0.2) of the desired force, a free-space position error RMS above ``simulation.position_err_max`` (0.05 m),
+or an implausible voltage; metrics.json's ``not_regulating`` and ``regulation_problems``).
 ``compare``, ``montecarlo`` and ``tune`` exit 0 once they complete, also when some entries or runs diverged:
 for them a divergence is a result, counted on stderr and in comparison.md / summary.json.
 """

@@ -69,6 +69,8 @@ class Model(Pytree):
     dt: Scalar  # [s]
     max_state: Scalar
     voltage_plausible: Scalar = 0.0  # [V]: without a voltage limit, a larger |u| does not regulate (metrics, realtime; 0: unchecked)
+    force_err_fraction: Scalar = met.FORCE_ERR_FRACTION  # [-] the force rule's share of |F_d| (realtime; 0: unchecked)
+    position_err_max: Scalar = met.POSITION_ERR_MAX_M  # [m] the position rule's bound in free space (realtime; 0: unchecked)
     n_steps: int = static(default=50000)
     substeps: int = static(default=1)
     weights_every: int = static(default=50)

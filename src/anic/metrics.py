@@ -9,8 +9,8 @@ Windows (documented in docs/metrics.md):
 RMS of a vector error is $\\sqrt{\\mathrm{mean}_k \\|e_k\\|^2}$. Samples after a divergence
 are NaN and are left out; a metric whose window is empty is ``None``.
 
-The health rule (:class:`Failure`, :func:`bounded`, :func:`voltage_implausible`, :func:`force_lost`)
-is owned here, once, for the three that judge a run: the loop's divergence (``engine._healthy``),
+The health rule (:class:`Failure`, :func:`bounded`, :func:`voltage_implausible`, :func:`force_lost`,
+:func:`position_lost`) is owned here, once, for the three that judge a run: the loop's divergence (``engine._healthy``),
 :func:`regulation_problems` (``not_regulating``) and :class:`anic.RealtimeController`.
 """
 
@@ -25,6 +25,18 @@ import numpy as np
 FREE_AFTER_S = 2.0
 CONTACT_SETTLE_S = 0.5
 OBSERVER_AFTER_S = 1.0
+#: the force rule's default (``simulation.force_err_fraction``): a force error RMS in contact above this share of
+#: the desired force's mean magnitude does not regulate [-]
+FORCE_ERR_FRACTION = 0.2
+#: the position rule's default (``simulation.position_err_max``): a free-space position error RMS above it does
+#: not regulate [m]
+POSITION_ERR_MAX_M = 0.05
+#: the real-time rules' windows (anic.rtstep.Monitor): the longest memory of the running means of the force
+#: error² in contact and of |X_r - X|² in free space [s], and how long each mean is accumulated before it is judged [s]
+FORCE_WINDOW_S = 2.0
+POSITION_WINDOW_S = 2.0
+FORCE_JUDGED_AFTER_S = 0.5
+POSITION_JUDGED_AFTER_S = 1.0
 
 #: names of anic 0.5 -> the names of the wall's frame they became (0.6; messages point from the old to the new)
 RENAMED = {
@@ -63,7 +75,7 @@ METRICS: dict[str, tuple[str, str]] = {
     "mean_abs_F_d_contact_N": ("N", "mean |F_d| along the wall normal over the contact window (what the force error is compared with)"),
     "not_regulating": (
         "-",
-        "true if the run diverged, its force error RMS in contact exceeds the desired force (mean |F_d|), or, without an actuator limit, |u| exceeded simulation.voltage_plausible after 1 s (regulation_problems says which)",
+        "true if the run diverged, its force error RMS in contact exceeds simulation.force_err_fraction (0.2) of the desired force (mean |F_d|), its free-space position error RMS exceeds simulation.position_err_max (0.05 m), or, without an actuator limit, |u| exceeded simulation.voltage_plausible after 1 s (regulation_problems says which)",
     ),
     "regulation_problems": ("-", "why the run does not regulate: a list of one-line reasons (empty when it does)"),
     "diverged": ("-", "true if the run left the finite/bounded region"),
@@ -104,9 +116,11 @@ class Failure(IntEnum):
     #: without an actuator limit, some |u| beyond ``simulation.voltage_plausible`` after the first
     #: :data:`OBSERVER_AFTER_S` (:func:`voltage_implausible`)
     VOLTAGE = 2
-    #: the force error's RMS in contact, from :data:`CONTACT_SETTLE_S` after the entry, beyond the
-    #: desired force's mean magnitude (:func:`force_lost`)
+    #: the force error's RMS in contact, from :data:`CONTACT_SETTLE_S` after the entry, beyond
+    #: ``simulation.force_err_fraction`` of the desired force's mean magnitude (:func:`force_lost`)
     FORCE_LOST = 3
+    #: the position error's RMS in free space beyond ``simulation.position_err_max`` (:func:`position_lost`)
+    POSITION_LOST = 4
 
 
 def bounded(state, values, max_state):
@@ -129,19 +143,42 @@ def voltage_implausible(u_abs, voltage_plausible, limited):
     return (voltage_plausible > 0) & (not limited) & (u_abs > voltage_plausible)
 
 
-def force_lost(err_rms, F_d_mean):
-    """The force rule: True where the force error's RMS in contact ``err_rms`` [N] exceeds the mean
-    magnitude of the desired force ``F_d_mean`` [N] over the same window (the force is not regulated
-    if its error is larger than the force itself). Python, NumPy or JAX numbers."""
-    return err_rms > F_d_mean
+def force_lost(err_rms, F_d_mean, fraction=FORCE_ERR_FRACTION):
+    """The force rule: True where the force error's RMS in contact ``err_rms`` [N] exceeds ``fraction``
+    (``simulation.force_err_fraction``, 0.2; 0 switches the rule off) of the mean magnitude of the
+    desired force ``F_d_mean`` [N] over the same window: a force 20 % off its target is not regulated.
+    Python, NumPy or JAX numbers."""
+    return (fraction > 0) & (err_rms > fraction * F_d_mean)
 
 
-def failure(healthy_state, voltage, force):
-    """The :class:`Failure` code (a JAX integer) of one sample from its three verdicts: ``healthy_state``
-    (:func:`bounded`), ``voltage`` (:func:`voltage_implausible`), ``force`` (:func:`force_lost`)."""
+def position_lost(err_rms, bound=POSITION_ERR_MAX_M):
+    """The position rule: True where the free-space position error's RMS ``err_rms`` [m] exceeds
+    ``bound`` [m] (``simulation.position_err_max``, 0.05 m; 0 switches the rule off). Python, NumPy or
+    JAX numbers."""
+    return (bound > 0) & (err_rms > bound)
+
+
+def failure(healthy_state, voltage, force, position=False):
+    """The :class:`Failure` code (a JAX integer) of one sample from its verdicts: ``healthy_state``
+    (:func:`bounded`), ``voltage`` (:func:`voltage_implausible`), ``force`` (:func:`force_lost`),
+    ``position`` (:func:`position_lost`), in that order of precedence."""
     return jnp.select(
-        [~healthy_state, voltage, force], [int(Failure.DIVERGED), int(Failure.VOLTAGE), int(Failure.FORCE_LOST)], int(Failure.NONE)
+        [~healthy_state, voltage, force, position],
+        [int(Failure.DIVERGED), int(Failure.VOLTAGE), int(Failure.FORCE_LOST), int(Failure.POSITION_LOST)],
+        int(Failure.NONE),
     )
+
+
+def health_config(cfg: dict) -> dict:
+    """The keyword arguments of :func:`compute` and :func:`regulation_problems` a scenario ``cfg`` sets:
+    its voltage limit and the bounds of the health rule (``simulation.voltage_plausible``,
+    ``simulation.force_err_fraction``, ``simulation.position_err_max``)."""
+    return {
+        "voltage_limit": float(cfg.get("actuator.voltage_limit", 0.0) or 0.0),
+        "voltage_plausible": float(cfg.get("simulation.voltage_plausible", 0.0) or 0.0),
+        "force_err_fraction": float(cfg.get("simulation.force_err_fraction", FORCE_ERR_FRACTION)),
+        "position_err_max": float(cfg.get("simulation.position_err_max", POSITION_ERR_MAX_M)),
+    }
 
 
 def contact_windows(t, contact_x, settle=CONTACT_SETTLE_S):
@@ -189,11 +226,19 @@ def empty_window_hint(key: str) -> str:
     return f"no sample at t >= {OBSERVER_AFTER_S:g} s (simulation.duration), or a controller that has no such output"
 
 
-def regulation_problems(m: dict, voltage_plausible: float = 0.0, voltage_limit: float = 0.0) -> list[str]:
+def regulation_problems(
+    m: dict,
+    voltage_plausible: float = 0.0,
+    voltage_limit: float = 0.0,
+    force_err_fraction: float = FORCE_ERR_FRACTION,
+    position_err_max: float = POSITION_ERR_MAX_M,
+) -> list[str]:
     """Why a run with metrics ``m`` does not regulate (an empty list when it does), by the health rule:
-    it diverged (the loop's :func:`bounded`); its force error RMS in contact exceeds the desired force
-    itself (mean |F_d|; :func:`force_lost`); or, without an actuator limit (``voltage_limit`` 0), some
-    |u| after 1 s exceeded ``voltage_plausible`` [V] (0: unchecked; :func:`voltage_implausible`)."""
+    it diverged (the loop's :func:`bounded`); its force error RMS in contact exceeds
+    ``force_err_fraction`` of the desired force (mean |F_d|; :func:`force_lost`); its free-space position
+    error RMS exceeds ``position_err_max`` [m] (:func:`position_lost`); or, without an actuator limit
+    (``voltage_limit`` 0), some |u| after 1 s exceeded ``voltage_plausible`` [V] (0: unchecked;
+    :func:`voltage_implausible`). :func:`health_config` gives the arguments a scenario sets."""
 
     def num(k):
         v = m.get(k)
@@ -204,8 +249,16 @@ def regulation_problems(m: dict, voltage_plausible: float = 0.0, voltage_limit: 
         at = num("diverged_at_s")
         out.append("it diverged" + (f" at t = {at:.3f} s" if at is not None else ""))
     f, fd = num("rms_force_err_contact_N"), num("mean_abs_F_d_contact_N")
-    if f is not None and fd is not None and force_lost(f, fd):
-        out.append(f"its force error RMS in contact, {f:.3g} N, exceeds the desired force, {fd:.3g} N")
+    if f is not None and fd is not None and force_lost(f, fd, force_err_fraction):
+        out.append(
+            f"its force error RMS in contact, {f:.3g} N, exceeds {force_err_fraction:g} of the desired force {fd:.3g} N "
+            f"(simulation.force_err_fraction)"
+        )
+    x = num("rms_pos_err_free_m")
+    if x is not None and position_lost(x, position_err_max):
+        out.append(
+            f"its free-space position error RMS, {x * 1e3:.3g} mm, exceeds simulation.position_err_max = {position_err_max * 1e3:g} mm"
+        )
     u = num("max_abs_voltage_V")
     if u is not None and voltage_implausible(u, voltage_plausible, voltage_limit > 0):
         out.append(f"it commanded {u:.3g} V, beyond simulation.voltage_plausible = {voltage_plausible:g} V")
@@ -213,12 +266,20 @@ def regulation_problems(m: dict, voltage_plausible: float = 0.0, voltage_limit: 
 
 
 def compute(
-    sig: dict, diverged: bool = False, diverged_at_s: float | None = None, voltage_limit: float = 0.0, voltage_plausible: float = 0.0
+    sig: dict,
+    diverged: bool = False,
+    diverged_at_s: float | None = None,
+    voltage_limit: float = 0.0,
+    voltage_plausible: float = 0.0,
+    force_err_fraction: float = FORCE_ERR_FRACTION,
+    position_err_max: float = POSITION_ERR_MAX_M,
 ) -> dict:
     """Metrics of one run from its recorded signals (numpy arrays, see engine.SIGNALS).
 
     ``voltage_limit`` [V] (``actuator.voltage_limit``; 0 = none) defines ``saturated_fraction``;
-    ``voltage_plausible`` [V] (``simulation.voltage_plausible``) the voltage rule of ``not_regulating``."""
+    ``voltage_plausible`` [V], ``force_err_fraction`` [-] and ``position_err_max`` [m] (the scenario's
+    ``simulation.*``; :func:`health_config`) are the bounds of ``not_regulating``
+    (:func:`regulation_problems`)."""
     t = np.asarray(sig["t"])
     dt = float(t[1] - t[0]) if len(t) > 1 else 0.0
     valid = np.isfinite(np.asarray(sig["q"])).all(axis=1)
@@ -256,7 +317,7 @@ def compute(
         "diverged": bool(diverged),
         "diverged_at_s": None if not diverged or diverged_at_s is None or not np.isfinite(diverged_at_s) else float(diverged_at_s),
     }
-    problems = regulation_problems(out, voltage_plausible, voltage_limit)
+    problems = regulation_problems(out, voltage_plausible, voltage_limit, force_err_fraction, position_err_max)
     out["not_regulating"] = bool(problems)
     out["regulation_problems"] = problems
     return out

@@ -20,9 +20,12 @@ Safety: the returned voltage is always finite and within ``actuator.voltage_limi
 set). The health rule is the run's (:class:`anic.metrics.Failure`, the functions beside it): divergence
 as in the simulation loop (a non-finite state or voltage, or an observer state or voltage beyond
 ``simulation.max_state``), a commanded voltage beyond ``simulation.voltage_plausible`` after the
-first second (as ``max_abs_voltage_V``) when no actuator limit is set, and a force error whose RMS over
-the latest 0.5 s in contact (after the first 0.5 s of a contact; the running :class:`Monitor`) exceeds
-the desired force. From the first such sample on the states are held, :attr:`healthy` is False
+first second (as ``max_abs_voltage_V``) when no actuator limit is set, a force error whose RMS over
+the latest ~2 s in contact (the running :class:`Monitor`: from 0.5 s after the entry, as the run's
+metric, judged from 1 s on) exceeds ``simulation.force_err_fraction`` (0.2) of the desired force, and a
+position error (X_r minus the measured q through the nominal kinematics) whose RMS over the latest ~2 s
+in free space (from t = 2 s on, judged after 1 s in free mode) exceeds ``simulation.position_err_max``
+(0.05 m). From the first such sample on the states are held, :attr:`healthy` is False
 (:attr:`problem` says why, :attr:`failure` by which rule) and ``step`` returns 0 V until :meth:`reset`. :attr:`info` holds
 what the sample used: the reference X_r [m], Ẋ_r [m/s], F_d [N], the force reference F_ref [N],
 the contact mode per task axis (1 = contact) and the controller networks' outputs.
@@ -52,7 +55,10 @@ __all__ = ["Monitor", "RealtimeController"]
 _PROBLEMS = {
     Failure.DIVERGED: "diverged at sample {k}: a state or the voltage left the finite/bounded region",
     Failure.VOLTAGE: "at sample {k} it commanded a voltage beyond simulation.voltage_plausible = {V:g} V (no actuator limit is set)",
-    Failure.FORCE_LOST: "at sample {k} the force error's RMS over the latest 0.5 s in contact exceeded the desired force",
+    Failure.FORCE_LOST: "at sample {k} the force error's RMS over the latest 2 s in contact exceeded "
+    "simulation.force_err_fraction = {f:g} of the desired force",
+    Failure.POSITION_LOST: "at sample {k} the position error's RMS over the latest 2 s in free space exceeded "
+    "simulation.position_err_max = {x:g} m",
 }
 
 
@@ -141,7 +147,10 @@ class RealtimeController:
         if bad and not self._failed:
             self.failed_at = self.k
             self.failure = Failure(int(why))
-            self.problem = _PROBLEMS[self.failure].format(dt=self.dt, k=self.k, V=float(self.model.voltage_plausible))
+            m = self.model
+            self.problem = _PROBLEMS[self.failure].format(
+                dt=self.dt, k=self.k, V=float(m.voltage_plausible), f=float(m.force_err_fraction), x=float(m.position_err_max)
+            )
         self._failed = bad
         self.k += 1
         return np.asarray(u)

@@ -52,7 +52,7 @@ from typing import Any
 import numpy as np
 
 from .errors import ArgumentError, ConfigError
-from .metrics import compute
+from .metrics import compute, health_config
 from .realtime import RealtimeController
 from .scenario.build import build as build_model
 from .scenario.resolve import resolve
@@ -439,8 +439,7 @@ def closed_loop(
         rec,
         diverged,
         None if ctrl.failed_at is None else ctrl.failed_at * arm.dt,
-        voltage_limit=cfg["actuator.voltage_limit"],
-        voltage_plausible=cfg["simulation.voltage_plausible"],
+        **health_config(cfg),
     )
     metrics["stopped"] = ctrl.problem  # the controller's health rule stopped the loop (RealtimeController.problem), or None
     return {

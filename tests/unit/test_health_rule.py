@@ -12,11 +12,11 @@ from jax.flatten_util import ravel_pytree
 
 import anic
 from anic import engine, metrics
-from anic.metrics import Failure, bounded, failure, force_lost, voltage_implausible
+from anic.metrics import Failure, bounded, failure, force_lost, position_lost, voltage_implausible
 
 
 def test_failure_codes_are_pinned():
-    assert [(f.name, int(f)) for f in Failure] == [("NONE", 0), ("DIVERGED", 1), ("VOLTAGE", 2), ("FORCE_LOST", 3)]
+    assert [(f.name, int(f)) for f in Failure] == [("NONE", 0), ("DIVERGED", 1), ("VOLTAGE", 2), ("FORCE_LOST", 3), ("POSITION_LOST", 4)]
 
 
 def test_bounded_flags_a_non_finite_state_and_a_value_beyond_the_bound():
@@ -42,11 +42,21 @@ def test_voltage_rule_flags_a_kilovolt_only_on_an_unlimited_drive_with_the_rule_
     np.testing.assert_array_equal(np.asarray(voltage_implausible(jnp.abs(jnp.array([-1000.0, 5.0])), 100.0, False)), [True, False])
 
 
-def test_force_rule_flags_an_error_larger_than_the_force():
-    assert force_lost(3.0, 2.0)
-    assert not force_lost(1.0, 2.0)
-    assert not force_lost(2.0, 2.0)
-    np.testing.assert_array_equal(np.asarray(force_lost(jnp.array([3.0, 1.0]), 2.0)), [True, False])
+def test_force_rule_flags_an_error_above_a_fifth_of_the_force():
+    assert metrics.FORCE_ERR_FRACTION == 0.2 == anic.SCHEMA["simulation.force_err_fraction"].default
+    assert force_lost(10.5, 50.0)  # 21 % of F_d
+    assert not force_lost(6.0, 50.0)  # 12 %: an 8 V drive's Case 1
+    assert not force_lost(10.0, 50.0)  # at the bound: regulated
+    assert force_lost(3.0, 2.0, 1.0) and not force_lost(2.0, 2.0, 1.0)  # fraction 1: the error larger than the force (0.9)
+    assert not force_lost(1e9, 2.0, 0.0)  # 0: the rule is off
+    np.testing.assert_array_equal(np.asarray(force_lost(jnp.array([3.0, 1.0]), 10.0)), [True, False])
+
+
+def test_position_rule_flags_a_free_space_error_beyond_its_bound():
+    assert metrics.POSITION_ERR_MAX_M == 0.05 == anic.SCHEMA["simulation.position_err_max"].default
+    assert position_lost(0.078) and not position_lost(0.0023) and not position_lost(0.05)
+    assert position_lost(0.006, 0.005) and not position_lost(1.0, 0.0)  # the bound set; 0: off
+    np.testing.assert_array_equal(np.asarray(position_lost(jnp.array([0.06, 0.01]))), [True, False])
 
 
 @pytest.mark.parametrize(
@@ -60,6 +70,10 @@ def test_force_rule_flags_an_error_larger_than_the_force():
 )
 def test_failure_takes_the_first_rule_that_applies(healthy, voltage, force, want):
     assert int(failure(jnp.asarray(healthy), jnp.asarray(voltage), jnp.asarray(force))) == want
+    if want != Failure.NONE:  # the position rule comes last
+        assert int(failure(jnp.asarray(healthy), jnp.asarray(voltage), jnp.asarray(force), jnp.asarray(True))) == want
+    else:
+        assert int(failure(jnp.asarray(healthy), jnp.asarray(voltage), jnp.asarray(force), jnp.asarray(True))) == Failure.POSITION_LOST
 
 
 def test_regulation_problems_use_the_rule():
@@ -68,8 +82,14 @@ def test_regulation_problems_use_the_rule():
     (why,) = metrics.regulation_problems(run, voltage_plausible=100.0)
     assert "1e+03 V" in why and "voltage_plausible = 100 V" in why
     assert metrics.regulation_problems(run, voltage_plausible=100.0, voltage_limit=48.0) == []
-    lost = dict(run, rms_force_err_contact_N=25.0)
-    assert [w.split(",")[0] for w in metrics.regulation_problems(lost)] == ["its force error RMS in contact"]
+    lost = dict(run, rms_force_err_contact_N=4.5)  # 22.5 % of F_d
+    (why,) = metrics.regulation_problems(lost)
+    assert why.startswith("its force error RMS in contact, 4.5 N, exceeds 0.2 of the desired force 20 N")
+    assert metrics.regulation_problems(lost, force_err_fraction=0.25) == []
+    far = dict(run, rms_pos_err_free_m=0.078)
+    (why,) = metrics.regulation_problems(far)
+    assert "78 mm" in why and "simulation.position_err_max = 50 mm" in why
+    assert metrics.regulation_problems(far, position_err_max=0.1) == [] == metrics.regulation_problems(dict(run, rms_pos_err_free_m=0.0023))
     assert metrics.regulation_problems(dict(run, diverged=True, diverged_at_s=1.5)) == ["it diverged at t = 1.500 s"]
 
 

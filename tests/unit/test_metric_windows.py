@@ -120,15 +120,17 @@ def test_offline_metrics_on_synthetic_signals():
 @pytest.mark.parametrize(
     "change, why",
     [
-        (dict(rms_force_err_contact_N=51.0), "force error RMS in contact, 51 N, exceeds the desired force, 50 N"),
+        (dict(rms_force_err_contact_N=10.1), "force error RMS in contact, 10.1 N, exceeds 0.2 of the desired force 50 N"),
+        (dict(rms_pos_err_free_m=0.0501), "free-space position error RMS, 50.1 mm, exceeds simulation.position_err_max = 50 mm"),
         (dict(max_abs_voltage_V=1200.0), "commanded 1.2e+03 V, beyond simulation.voltage_plausible = 1000 V"),
         (dict(diverged=True, diverged_at_s=0.09), "diverged at t = 0.090 s"),
     ],
 )
 def test_regulation_problems_say_why(change, why):
-    """The rule of ``not_regulating`` at each boundary: a force error RMS above the desired force, a
-    voltage beyond the plausible one (only without an actuator limit), a divergence."""
-    ok = dict(rms_force_err_contact_N=50.0, mean_abs_F_d_contact_N=50.0, max_abs_voltage_V=1000.0, diverged=False)
+    """The rule of ``not_regulating`` at each boundary: a force error RMS above a fifth of the desired
+    force, a free-space position error RMS above 50 mm, a voltage beyond the plausible one (only without
+    an actuator limit), a divergence."""
+    ok = dict(rms_force_err_contact_N=10.0, mean_abs_F_d_contact_N=50.0, rms_pos_err_free_m=0.05, max_abs_voltage_V=1000.0, diverged=False)
     assert metrics.regulation_problems(ok, 1000.0) == []  # at the boundaries: still regulating (> is the rule)
     got = metrics.regulation_problems({**ok, **change}, 1000.0)
     assert len(got) == 1 and why in got[0], got

@@ -57,6 +57,7 @@ def tables(
         "max_abs_voltage_V",
         "rms_voltage_step_V",
         "diverged",
+        "not_regulating",
     ]
     lines = [
         f"# Comparison on `{source}`",

@@ -67,6 +67,8 @@ def build(
         dt=arr(dt),
         max_state=arr(cfg["simulation.max_state"]),
         voltage_plausible=arr(cfg["simulation.voltage_plausible"]),
+        force_err_fraction=arr(cfg["simulation.force_err_fraction"]),
+        position_err_max=arr(cfg["simulation.position_err_max"]),
         n_steps=int(round(cfg["simulation.duration"] / dt)),
         substeps=int(cfg["simulation.substeps"]),
         weights_every=int(cfg["simulation.weights_every"]),

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from ..errors import ConfigError
+from ..metrics import FORCE_ERR_FRACTION, POSITION_ERR_MAX_M
 from .registry import CONTROLLERS, ENVIRONMENTS, FORCE_LAWS, OBSERVERS, ControllerEntry, EnvironmentEntry, ForceLawEntry, ObserverEntry
 
 __all__ = [
@@ -177,6 +178,20 @@ SCHEMA: dict[str, Field] = {
         "without an actuator limit, a |u| above this after 1 s marks the run as not regulating (metrics.json, stderr, exit status 4; "
         "RealtimeController.healthy)",
         positive,
+    ),
+    "simulation.force_err_fraction": Field(
+        FORCE_ERR_FRACTION,
+        "-",
+        "a force error RMS in contact (0.5 s after an entry) above this share of the desired force's mean |F_d| marks the run as "
+        "not regulating (metrics.json, stderr, exit status 4; RealtimeController.healthy over its latest 0.5 s in contact); 0: off",
+        nonnegative,
+    ),
+    "simulation.position_err_max": Field(
+        POSITION_ERR_MAX_M,
+        "m",
+        "a free-space position error RMS (t >= 2 s) above this marks the run as not regulating (metrics.json, stderr, exit status 4; "
+        "RealtimeController.healthy over a 1 s running mean in free space); 0: off",
+        nonnegative,
     ),
     # --- robot (an arm of your own from a URDF; empty: the paper's two-link arm) ------------
     "robot.urdf": Field(

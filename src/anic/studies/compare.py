@@ -151,7 +151,7 @@ def compare(
             write(res, Path(out) / name, figures=figures, case=case, name=title)
         el = time.perf_counter() - t0
         eta = (time.perf_counter() - t_all) / i * (len(names) - i)
-        flag = "  DIVERGED" if res.metrics["diverged"] else ""
+        flag = "  DIVERGED" if res.metrics["diverged"] else ("  NOT REGULATING" if res.metrics["not_regulating"] else "")
         say(f"[{i}/{len(names)}] {name}: {el:.1f} s (ETA {eta:.0f} s){flag}")
     if out is not None:
         Path(out).mkdir(parents=True, exist_ok=True)

@@ -38,7 +38,7 @@ import pyarrow as pa
 from .. import cengine
 from .._version import __version__
 from ..errors import ArgumentError
-from ..metrics import METRICS, ONLINE_KEYS, empty_window_hint, regulation_problems, task_lacks
+from ..metrics import METRICS, ONLINE_KEYS, empty_window_hint, health_config, regulation_problems, task_lacks
 from ..results.montecarlo_report import make_figures, summary_markdown
 from ..scenario.arm import task_dim
 from ..scenario.resolve import resolve, to_toml
@@ -152,13 +152,13 @@ def summarize(
     force_N: float,
     param_cols: list[str],
     *,
-    voltage_plausible: float = 0.0,
-    voltage_limit: float = 0.0,
+    health: dict | None = None,
     absent: Iterable[str] = (),
 ) -> dict:
     """summary.json content: success rate, failure reasons, median / p95 / max of every metric.
     ``not_regulating`` counts the runs that did not diverge but do not regulate
-    (:func:`anic.metrics.regulation_problems` with the scenario's voltage rule). ``empty_metrics``
+    (:func:`anic.metrics.regulation_problems` with the scenario's bounds ``health``,
+    :func:`anic.metrics.health_config`; None: the defaults). ``empty_metrics``
     lists the metrics empty in every run with status ok, but for those in ``absent`` (which the
     task or controller has not by design: :func:`_absent_by_design`)."""
     n = len(rows)
@@ -173,7 +173,7 @@ def summarize(
         "position_above_threshold": sum(r["rms_pos_err_free_m"] > pos_m for r in ok),
         "no_contact_window": sum(r["rms_force_err_contact_N"] != r["rms_force_err_contact_N"] for r in ok),
         "force_above_threshold": sum(r["rms_force_err_contact_N"] > force_N for r in ok),
-        "not_regulating": sum(bool(regulation_problems(r, voltage_plausible, voltage_limit)) for r in ok),
+        "not_regulating": sum(bool(regulation_problems(r, **(health or {}))) for r in ok),
     }
     short = [r for r in rows if r["status"] != "invalid" and not r.get("reference_reaches_wall", True)]
     lo, hi = wilson(k, n)
@@ -494,8 +494,7 @@ def _finish(out: Path, rows, base, specs, definition, wall, n_run_chunks, figure
         pos_m,
         force_N,
         param_cols,
-        voltage_plausible=base["simulation.voltage_plausible"],
-        voltage_limit=base["actuator.voltage_limit"],
+        health=health_config(base),
         absent=_absent_by_design(base),
     )
     steps = definition["runs"] * int(round(base["simulation.duration"] / base["simulation.dt"]))
@@ -519,7 +518,8 @@ def _finish(out: Path, rows, base, specs, definition, wall, n_run_chunks, figure
     nr = summary["failure_reasons"]["not_regulating"]
     if nr:
         say(
-            f"montecarlo: {nr} of {len(rows)} runs did not diverge but do NOT REGULATE (a force error above the desired force, "
+            f"montecarlo: {nr} of {len(rows)} runs did not diverge but do NOT REGULATE (a force error above "
+            "simulation.force_err_fraction of the desired force, a free-space error above simulation.position_err_max, "
             "or an implausible voltage; summary.md's failure reasons)"
         )
     short = summary["reference_short_of_wall"]["runs"]

@@ -13,7 +13,7 @@ import numpy as np
 from .. import cengine
 from ..engine import Model, compiled
 from ..errors import ArgumentError
-from ..metrics import compute
+from ..metrics import compute, health_config
 from ..results.rundir import RunResult
 from ..scenario.build import build
 from ..scenario.resolve import resolve
@@ -60,9 +60,7 @@ def run(
     wall = time.perf_counter() - t0
     sig = {k: np.asarray(v) for k, v in sig.items()}
     weights = {k: np.asarray(v) for k, v in weights.items()}
-    metrics = compute(
-        sig, bool(div), float(t_div), voltage_limit=cfg["actuator.voltage_limit"], voltage_plausible=cfg["simulation.voltage_plausible"]
-    )
+    metrics = compute(sig, bool(div), float(t_div), **health_config(cfg))
     metrics["wall_time_s"] = wall
     metrics["compile_time_s"] = t_compile if fresh else 0.0
     return RunResult(cfg, sig, weights, metrics, m, backend)

@@ -13,7 +13,7 @@
 //     c.on_deactivate(u);               // u = 0 V; update() returns 0 V until the next on_activate
 //
 // What update() returns: 0 healthy; > 0 the controller's failure (@PU@_DIVERGED, @PU@_VOLTAGE,
-// @PU@_FORCE_LOST = anic.metrics.Failure), after which u = 0 V until on_activate; < 0 the wrapper
+// @PU@_FORCE_LOST, @PU@_POSITION_LOST = anic.metrics.Failure), after which u = 0 V until on_activate; < 0 the wrapper
 // refused the call (kInactive, kMissingCurrent, kNonFinite): u = 0 V and the state did not advance.
 //
 // Mapping to ros2_control (controller_interface::ControllerInterface). A sketch: not compiled
@@ -94,6 +94,7 @@ class Controller {
   static constexpr int kDiverged = @PU@_DIVERGED;
   static constexpr int kVoltage = @PU@_VOLTAGE;
   static constexpr int kForceLost = @PU@_FORCE_LOST;
+  static constexpr int kPositionLost = @PU@_POSITION_LOST;
   static constexpr int kInactive = -1;        ///< not configured or not active: u = 0 V
   static constexpr int kMissingCurrent = -2;  ///< measured_current and current == nullptr: u = 0 V
   static constexpr int kNonFinite = -3;       ///< a NaN or infinite input: u = 0 V, sample refused
