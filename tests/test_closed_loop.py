@@ -203,9 +203,15 @@ def test_the_payload_preset_regulates_force_under_the_robust_loop():
     assert m["rms_force_err_contact_N"] <= 1.0
 
 
-#: W1 at 100x Table 1's rate with a tenth of K_c1, fed the true states (so that only W1 can remove
-#: the payload's gravity): the setting in which the controller network has something to learn
-W1_LEARNS = {"controller.K_c1": [50.0, 50.0], "controller.k_W1": 20.0, "controller.k_W2": 0.0}
+#: W1 at 100x Table 1's rate with a tenth of K_c1, fed the true states, without the position integral (D31)
+#: (so that only W1 can remove the payload's gravity): the setting in which the controller network has something to learn
+W1_LEARNS = {
+    "controller.K_c1": [50.0, 50.0],
+    "controller.k_W1": 20.0,
+    "controller.k_W2": 0.0,
+    "controller.position_integral": 0.0,
+    "controller.delta_W1": 0.01,  # 0.12's leakage: room to hold a constant output (the default's 1 forgets in 0.05 s at this rate)
+}
 
 
 def test_controller_network_1_learns_an_unknown_payload():
@@ -219,7 +225,13 @@ def test_controller_network_1_learns_an_unknown_payload():
 
 #: W2 at 100x Table 1's rate against a motor the controller misjudges (R and K_B 1.5-2x the nominal)
 #: with a weak current loop (K_c2 = 2 V/A), true states: what W2 can learn is the voltage mismatch
-W2_LEARNS = {"controller.K_c2": [2.0, 2.0], "plant.actual.R": [3.2, 3.2], "plant.actual.K_B": [1.5, 1.5], "controller.k_W2": 15.0}
+W2_LEARNS = {
+    "controller.K_c2": [2.0, 2.0],
+    "plant.actual.R": [3.2, 3.2],
+    "plant.actual.K_B": [1.5, 1.5],
+    "controller.k_W2": 15.0,
+    "controller.delta_W2": 0.01,  # 0.12's leakage, as W1_LEARNS
+}
 
 
 @pytest.mark.slow

@@ -130,13 +130,15 @@ def test_file_without_base_starts_from_schema_defaults(tmp_path):
 
 
 def test_variant_as_printed_turns_every_fix_off():
-    """... selects the printed contact law and uses Table 1's observer network settings (D23); nothing else changes."""
-    from anic.scenario.resolve import TABLE1_OBSERVER
+    """... selects the printed contact law and uses Table 1's observer network settings (D23), without the position
+    integral (D31); nothing else changes."""
+    from anic.scenario.resolve import NO_INTEGRAL, TABLE1_OBSERVER
 
     cfg = resolve("case1", variant="as_printed")
     assert FIXES and all(cfg[f"fixes.{k}"] is False for k in FIXES)
     others = {k for k in SCHEMA if not k.startswith("fixes.") and cfg[k] != resolve("case1")[k]}
-    assert others == {*TABLE1_OBSERVER, "controller.force_law"} and all(cfg[k] == v for k, v in TABLE1_OBSERVER.items())
+    assert others == {*TABLE1_OBSERVER, *NO_INTEGRAL, "controller.force_law"} and all(cfg[k] == v for k, v in TABLE1_OBSERVER.items())
+    assert cfg["controller.position_integral"] == 0.0  # the paper has no position integral (D31)
     assert cfg["controller.force_law"] == "printed"
     assert all(resolve("case1", variant="corrected")[f"fixes.{k}"] is True for k in FIXES)
     # an explicit override still wins over the variant

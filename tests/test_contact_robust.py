@@ -18,8 +18,8 @@ V05 = VARIANTS["0.5"]
 
 #: (name, environment, measured force RMS [N] under the default, whether the 0.5 scheme fails it)
 HEADLINE = [
-    ("damped B_e=150", {"environment.B_e": 150.0}, 0.45, True),
-    ("soft 200 N/m", {"environment.K_e": 200.0}, 0.40, False),
+    ("damped B_e=150", {"environment.B_e": 150.0}, 0.68, True),  # 0.45 until 0.12: the cost of D31's held feed-forward
+    ("soft 200 N/m", {"environment.K_e": 200.0}, 0.46, False),
     ("stiff 100 kN/m damped", {"environment.K_e": 1e5, "environment.B_e": 50.0}, 0.10, False),
     (
         "hunt_crossley damped",

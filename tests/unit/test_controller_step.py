@@ -69,6 +69,7 @@ def _state(p, rng, contact=(0.0, 0.0), started=1.0, K_hat=5000.0):
         started=np.array(started),
         x_offset=np.array([0.004, 0.0]),
         blend=np.array([0.3, 0.0]),
+        e_int=np.array([2.0e-4, -1.5e-4]),
         law=law,
     )
 
@@ -147,6 +148,14 @@ def hand_step(
     dXc = dXh + (corr if stiffness else 0.0)
     k_I = P["force_integral"] if stiffness else 0.0  # the printed law has no force integral
     z1 = dX_ref - dXc + Lam * (E_star + np.where(contact > 0.5, k_I * f_int, 0.0))  # Eq. (44), D25
+    # D31: the position integral along the axes not in contact, grown only in free space (every axis free, no normal
+    # force) while |E*| is inside the band
+    free = contact < 0.5
+    untouched = abs(F_e[0]) < ctrl.INTEGRAL_FREE_FORCE_N
+    e_int = np.where(free & free.all() & untouched & (np.abs(E_star) <= P["integral_band"]), S["e_int"] + DT * E_star, S["e_int"])
+    v_int = P["position_integral"] * P["Lambda_free"] ** 2 * e_int
+    z1 = z1 + np.where(free, v_int, 0.0)
+    F_held = np.where(free, 0.0, P["K_c1"] * v_int)  # in contact: the force it held, fed forward
     centers1, centers2, width = P["net1"]["centers"], P["net2"]["centers"], P["net1"]["width"]
     phi1 = rbf(np.concatenate([X, dXh, E_star]), centers1, width)
     nn1 = S["W1"].T @ phi1
@@ -156,7 +165,7 @@ def hand_step(
         u_c1 = boundary_layer(P["rho_c1"], z1, P["eps1"])
     else:
         u_c1 = P["rho_c1"] * z1 / np.linalg.norm(z1)  # Eq. (55)
-    s_val = P["K_c1"] * z1 + nn1 + F_e
+    s_val = P["K_c1"] * z1 + nn1 + F_e + F_held
     alpha = J.T @ (s_val + u_c1) / P["K_T"]  # Eq. (50)
     ds = S["ds"] + DT / P["tau_phi"] * ((s_val - S["s_prev"]) / DT - S["ds"]) if S["started"] > 0.5 else np.zeros(2)
     phi_alpha = J.T @ ds / P["K_T"]  # Eq. (62), filtered difference (D15)
@@ -196,6 +205,7 @@ def hand_step(
         started=1.0,
         x_offset=e_off * np.exp(-DT / P["tau_switch"]),
         blend=blend * np.exp(-DT / P["tau_switch"]),
+        e_int=e_int,
     )
     if stiffness:  # the printed law keeps no state
         new.update(k_num=k_num, k_den=k_den, f_int=f_int, X_prev=X, v_corr=corr)
@@ -350,7 +360,7 @@ def test_switches_fade_the_reference_velocity_and_the_exit_error(params):
     """D24: after an entry Ẋ_ref,x = e^{-t/τ_s} ẋ_r; after an exit Ẋ_ref,x = (1 - e^{-t/τ_s}) ẋ_r and
     E*_x = e_x - e_x|exit e^{-t/τ_s}, so ẑ1 does not jump; τ_s = 0.02 s (docs/parameters.md)."""
     assert float(params.tau_switch) == 0.02
-    s = _state(params, np.random.default_rng(9)).replace(blend=np.zeros(2), x_offset=np.zeros(2))
+    s = _state(params, np.random.default_rng(9)).replace(blend=np.zeros(2), x_offset=np.zeros(2), e_int=np.zeros(2))
     X_r, dX_r, F_d, q, x2h, x3h, _ = _contact_inputs(params)
     s, _, out = _step(params, s, X_r, dX_r, F_d, q, x2h, x3h, np.array([12.0, 0.0]))  # entry
     assert float(out["contact"][0]) == 1.0 and float(s.blend[0]) == pytest.approx(np.exp(-DT / 0.02))
@@ -367,7 +377,10 @@ def test_switches_fade_the_reference_velocity_and_the_exit_error(params):
     s, _, out = _step(params, s, X_out, dX_r, F_d, q, x2h, x3h, np.array([12.0, 0.0]))
     b = np.exp(-DT / 0.02)
     assert float(out["E_star"][0]) == pytest.approx(e_exit * (1 - b), rel=1e-9)
-    assert float(out["z1"][0]) == pytest.approx((1 - b) * dX_r[0] - dXh[0] + 10.0 * e_exit * (1 - b), rel=1e-9)
+    # D31: one sample of ∫E* (held in contact: 0 before), grown only inside the band (here |E*| = 13 mm: outside)
+    E_x = e_exit * (1 - b)
+    integral = float(params.position_integral) * 100.0 * DT * E_x if abs(E_x) <= float(params.integral_band) else 0.0
+    assert float(out["z1"][0]) == pytest.approx((1 - b) * dX_r[0] - dXh[0] + 10.0 * e_exit * (1 - b) + integral, rel=1e-9)
 
 
 def test_init_is_zero_weights_free_mode(params):
@@ -384,6 +397,7 @@ def test_init_is_zero_weights_free_mode(params):
         "started",
         "x_offset",
         "blend",
+        "e_int",
         "k_num",
         "k_den",
         "f_int",

@@ -7,6 +7,7 @@ and the reference X_r [m], Ẋ_r [m/s], F_d [N]::
     mode              contact per task axis, the reference the arm follows     (the contact law)
     force_reference   F_ref, E* = e - e_off (free) or F_ref - F_e (contact)    (43)
     sliding           ẑ1 = r̂ = Ė̂ + Λ E*, its gain K1, the force fed forward     (44)  (the contact law)
+    position_integral ẑ1 += κ_I Λ² ∫E* dt along the axes tracking a position     (ours, D31)
     virtual_control   α = K_T⁻¹ Jᵀ [K1 ẑ1 + Ŵ1ᵀφ1(χ̂1) + F_e + u_c1],  u_c1 = ρ1 ẑ1/‖ẑ1‖   (50), (55)
     voltage           ẑ2 = x̂3 - α,  u = c(ẑ1) - K_c2 ẑ2 + Ŵ2ᵀφ2(χ̂2) + u_c2,  u_c2 = -ρ2 ẑ2/‖ẑ2‖  (64), (70)
     adapt             Ŵ1' = k_W1 [φ1 ẑ1ᵀ - δ1 Ŵ1],  Ŵ2' = ± k_W2 [φ2 ẑ2ᵀ ∓ δ2 Ŵ2]   (56), (71)
@@ -52,6 +53,10 @@ from .redundancy import Posture
 
 __all__ = ["ANIC", "ContactLaw", "ControllerState", "Sample", "init", "robust_term", "step"]
 
+#: the position integral (D31) grows only while the measured normal force is below this [N]: a wall that pushes
+#: back before the contact law enters (a soft wall below F_on) is not a model error to integrate
+INTEGRAL_FREE_FORCE_N = 1.0
+
 
 # --------------------------------------------------------------------------- the per-sample record
 
@@ -90,6 +95,8 @@ class Sample(Pytree):
     z1_robust: Any = None
     dXc: Any = None
     K_hat: Any = None
+    # position integral: ∫E* dt [m s], grown in free space only; held in contact, its normal part fed forward (D31)
+    e_int: Any = None
     # virtual control: network 1, u_c1 [N], the push K1 ẑ1 + Ŵ1ᵀφ1 + F_fed [N], α [A], its filtered rate, φ_α [A/s]
     phi1: Any = None
     nn1: Any = None
@@ -180,6 +187,8 @@ class ANIC(Controller):
     tau_force: Scalar  # [s]
     tau_phi: Scalar  # [s]
     tau_switch: Scalar  # [s]
+    position_integral: Scalar  # κ_I [-]: the integral gain of ẑ1 as a share of Λ² (D31; 0: none)
+    integral_band: Scalar  # [m; rad on orientation axes] the integral grows only while |E*| is within it (D31)
     net1: RBF
     net2: RBF
     wall: WallModel  # what the controller is told of the wall: its nominal position x_e and stiffness K_e (never the actual ones)
@@ -239,6 +248,7 @@ class ControllerState(Pytree):
     started: Scalar  # 0 before the first sample, then 1
     x_offset: TaskVec  # the position error at the latest exit, fading [m] (fixes.bumpless_switch)
     blend: TaskVec  # share of the left mode's reference velocity, 1 at a switch, fading (fixes.bumpless_switch)
+    e_int: TaskVec  # ∫E* dt along the axes not in contact [m s; rad s on a pose task's orientation] (D31)
     law: Any  # the contact law's state (ContactLaw.init)
 
 
@@ -257,6 +267,7 @@ def init(p: ANIC, n: int) -> ControllerState:
         started=jnp.zeros(()),
         x_offset=z,
         blend=z,
+        e_int=z,
         law=p.law.init(d),
     )
 
@@ -303,6 +314,32 @@ def force_reference(p: ANIC, s: ControllerState, r: Sample) -> Sample:
     E_star = jnp.where(in_c, F_ref - i.F_e, E - x_off)
     dX_ref = jnp.where(in_c, blend * r.dX_r, (1.0 - blend) * r.dX_r) if p.ref_velocity_contact else r.dX_r
     return r.replace(in_c=in_c, offset=offset, F_ref=F_ref, blend=blend, x_off=x_off, E_star=E_star, dX_ref=dX_ref)
+
+
+def position_integral(p: ANIC, s: ControllerState, r: Sample) -> Sample:
+    """Integral action on the sliding variable (ours, D31; not in the paper): along every axis not in
+    contact, ẑ1 += κ_I Λ_free² ∫E* dt. The integral grows only in free space (every axis free and the
+    measured normal force below :data:`INTEGRAL_FREE_FORCE_N`; in contact it is held on every axis and
+    resumes at the exit with what it had learned; grown against a soft wall before the entry it tripled
+    the entries on a 200 N/m wall and raised max |u| from 22 to 145 V) and only where
+    |E*| is within ``integral_band`` (conditional integration: a start far off the path, a lost contact
+    with the reference behind the wall, do not wind it up: Case 3's start did, 700 V at the first exit;
+    grown along the wall in contact it failed 8 of puma3's 256 study runs, held 2). With
+    ẑ1 = Ė + Λ E + κ_I Λ² ∫E the error obeys, under a constant force the model misses (gravity, a payload), s² + Λ s + κ_I Λ² → 0: no steady offset, and with
+    κ_I = 1/4 both roots at −Λ/2 (critically damped). The robust term u_c1 sees the same addition. Along a
+    contact's normal, where the contact law's ẑ1 is a force law, the force K_c1 κ_I Λ² ∫E* the integral added
+    in free space is fed forward in α instead, held: on a table it is the arm's unmodelled weight, which would
+    otherwise drop onto the force loop at every entry (without it puma3's study fails 6 of 256 runs, with it 2;
+    faded out after the entry over 0.5 s / 2 s: 12 / 6). Its cost: on Case 1's damped walls (B_e = 500 N s/m)
+    0.26 → 0.64 N, inside the sweep's 1 N."""
+    free = ~r.in_c
+    untouched = jnp.abs(r.i.F_e[0]) < INTEGRAL_FREE_FORCE_N  # nothing pushes back along the normal
+    grow = jnp.all(free) & untouched & (jnp.abs(r.E_star) <= p.integral_band)  # conditional integration: no wind-up
+    e_int = jnp.where(grow, s.e_int + r.i.dt * r.E_star, s.e_int)
+    v_int = p.position_integral * p.Lambda_free * p.Lambda_free * e_int  # [m/s]: in free space K_c1 v_int is the force it adds
+    add = jnp.where(free, v_int, 0.0)
+    held = jnp.where(free, 0.0, p.K_c1 * v_int)  # along a contact's normal: that force, held and fed forward
+    return r.replace(z1=r.z1 + add, z1_robust=r.z1_robust + add, F_fed=r.F_fed + held, e_int=e_int)
 
 
 def virtual_control(p: ANIC, s: ControllerState, r: Sample) -> Sample:
@@ -357,6 +394,7 @@ def step(p: ANIC, s: ControllerState, i: ControlInputs):
     ls, r = law.mode(p, s, s.law, r)
     r = force_reference(p, s, r)
     ls, r = law.sliding(p, s, ls, r)
+    r = position_integral(p, s, r)
     r = virtual_control(p, s, r)
     r = voltage(p, s, r)
     W1, W2 = adapt(p, s, r)
@@ -372,6 +410,7 @@ def step(p: ANIC, s: ControllerState, i: ControlInputs):
         started=jnp.ones(()),
         x_offset=r.x_off * decay,
         blend=r.blend * decay,
+        e_int=r.e_int,
         law=ls,
     )
     return new, r.u, outputs(r, law.outputs(ls, r))

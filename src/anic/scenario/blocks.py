@@ -90,14 +90,40 @@ _ANIC_FIELDS = {
     ),
     "controller.k_W1": Field(0.2, "-", "learning rate of W1 (Eq. 56, Table 1)", nonnegative),
     "controller.k_W2": Field(0.15, "-", "learning rate of W2 (Eq. 71, Table 1)", nonnegative),
-    "controller.delta_W1": Field(0.01, "-", "leakage delta_W1 (Eq. 56; not given in the paper)", nonnegative),
-    "controller.delta_W2": Field(0.01, "-", "leakage delta_W2 (Eq. 71; not given in the paper)", nonnegative),
+    "controller.delta_W1": Field(
+        1.0,
+        "-",
+        "leakage delta_W1 (Eq. 56; not given in the paper; D16): |W1| <= sqrt(N) sup|z1| / delta_W1, forgetting time "
+        "1/(k_W1 delta_W1) (0.12: 0.01)",
+        nonnegative,
+    ),
+    "controller.delta_W2": Field(
+        1.0,
+        "-",
+        "leakage delta_W2 (Eq. 71; not given in the paper; D16): |W2| <= sqrt(N) sup|z2| / delta_W2, forgetting time "
+        "1/(k_W2 delta_W2) (0.12: 0.01)",
+        nonnegative,
+    ),
     "controller.tau_force": Field(
         0.05, "s", "decay time of the force-reference offset after contact entry (fixes.force_ramp; the robust law has its own)", positive
     ),
     "controller.tau_phi": Field(0.01, "s", "filter time constant of the derivative inside phi_alpha (Eq. 62)", positive),
     "controller.tau_switch": Field(
         0.02, "s", "fade time of the reference velocity and the exit position error at a mode switch (fixes.bumpless_switch, D24)", positive
+    ),
+    "controller.position_integral": Field(
+        0.25,
+        "-",
+        "kappa_I: integral action on z1 along the axes not in contact, z1 += kappa_I Lambda_free^2 int E* dt (ours, D31: removes "
+        "the constant offset a model error such as gravity leaves; 1/4 places both error poles at -Lambda/2); 0: none",
+        nonnegative,
+    ),
+    "controller.integral_band": Field(
+        0.01,
+        "m (rad on orientation axes)",
+        "the position integral (controller.position_integral, D31) grows only while |E*| is within this band along the axis "
+        "(conditional integration: no wind-up in a start transient or a lost contact)",
+        positive,
     ),
     "controller.tau_stiffness": Field(
         0.05,

@@ -5,7 +5,9 @@ entries run through the same engine. Entries (stable names, used in the table):
 
 - ``anic``: corrected NAO + ANIC (the default);
 - ``anic_true_states``: the same controller fed the true q̇ and I;
-- ``anic_no_nn``: all network weights frozen at zero (controller and observer);
+- ``anic_no_nn``: all network weights frozen at zero (controller and observer); ``anic_no_observer_nn``,
+  ``anic_no_controller_nn``: only the observer's, only the controller's (what each contributes);
+- ``anic_no_integral``: without the position integral of D31 (0.12's loop);
 - ``anic_no_robust``: robust terms u_c1, u_c2 off;
 - ``anic_table1_rate``: the observer network with Table 1's raw inputs and rate 0.2, the default
   before D23 (where the networks matter, docs/results.md);
@@ -38,7 +40,7 @@ from ..results.compare_report import overlay_figures, tables
 from ..results.rundir import RunResult, write
 from ..scenario.build import build
 from ..scenario.registry import CONTROLLERS, FORCE_LAWS
-from ..scenario.resolve import TABLE1_OBSERVER, apply_overrides, resolve, variant_overrides
+from ..scenario.resolve import NO_INTEGRAL, TABLE1_OBSERVER, apply_overrides, resolve, variant_overrides
 from ..scenario.schema import FIXES
 from .single import run
 from .store import atomic_write
@@ -73,6 +75,9 @@ ENTRIES: dict[str, Entry] = {
     "anic": Entry("corrected NAO + ANIC (default)", _plain()),
     "anic_true_states": Entry("ANIC fed the true joint velocity and current", _plain(true_states=True)),
     "anic_no_nn": Entry("all network weights frozen at zero", _plain(observer_learn=False, controller_learn=False)),
+    "anic_no_observer_nn": Entry("the observer network frozen at zero (the controller's learn)", _plain(observer_learn=False)),
+    "anic_no_controller_nn": Entry("the controller networks W1, W2 frozen at zero (the observer's learns)", _plain(controller_learn=False)),
+    "anic_no_integral": Entry("without the position integral of D31 (controller.position_integral = 0, as 0.12)", _with(NO_INTEGRAL)),
     "anic_no_robust": Entry("robust terms u_c1, u_c2 off", _plain(robust=False)),
     "anic_table1_rate": Entry(
         "observer network with Table 1's raw inputs and rate k_Wo = 0.2 (the default before D23)", _with(TABLE1_OBSERVER)

@@ -104,7 +104,17 @@ class RobustLaw(ContactLaw):
         i, X = r.i, r.X
         X_r, dX_r, x_cap = self.capped_reference(ls, i.X_r, i.dX_r, i.dt)
         contact, entered, lost, low_time = update_mode_measured(
-            s.contact, i.F_e, X_r, X, dX_r, ls.low_time, self.contact_force_on, self.contact_force_off, self.contact_lost_time, i.dt
+            s.contact,
+            i.F_e,
+            X_r,
+            X,
+            dX_r,
+            ls.low_time,
+            self.contact_force_on,
+            self.contact_force_off,
+            self.contact_lost_time,
+            i.dt,
+            p.tau_switch,
         )
         capped = (lost > 0.5) & (X_r >= X)  # lost is 1 only on the normal
         x_cap = jnp.where(lost[0] > 0.5, X[0], x_cap)
