@@ -49,7 +49,7 @@ def test_the_integral_is_a_design_rule_not_a_gain_per_scenario():
 def test_precise_tracking_does_not_make_the_mode_chatter_on_a_soft_wall():
     """A 200 N/m wall (docs/contact.md's softest): with the integral the arm follows a withdrawing reference to
     within microns while the wall still pushes 12 N; D29's withdraw test then read the sign of that micron and
-    the mode chattered (6 entries, 221 V). With the lead of 0.13 (τ_w = τ_s) the run keeps Case 1's 3 entries."""
+    the mode chattered (6 entries, 221 V). With the lead of 0.13 (controller.withdraw_lead = 20 ms) the run keeps Case 1's 3 entries."""
     m = cached_run("case1", {"environment.K_e": 200.0}).metrics
     assert m["contact_entries"] == 3 and m["max_abs_voltage_V"] < 60.0, m
     assert m["rms_force_err_contact_N"] < 1.0 and not m["not_regulating"]

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from _hand import boundary_layer, fk, jac, np_tree, rbf, robot_dict
+from _hand import boundary_layer, fk, gravity, jac, np_tree, rbf, robot_dict
 
 import anic
 from anic.control import controller as ctrl
@@ -155,7 +155,9 @@ def hand_step(
     e_int = np.where(free & free.all() & untouched & (np.abs(E_star) <= P["integral_band"]), S["e_int"] + DT * E_star, S["e_int"])
     v_int = P["position_integral"] * P["Lambda_free"] ** 2 * e_int
     z1 = z1 + np.where(free, v_int, 0.0)
-    F_held = np.where(free, 0.0, P["K_c1"] * v_int)  # in contact: the force it held, fed forward
+    F_g = np.linalg.solve(J.T, gravity(rd, q))  # the weight at the tip, J⁻ᵀ G
+    share = abs(F_g[0]) / np.linalg.norm(F_g)  # the normal's share of it
+    F_held = np.where(free, 0.0, P["K_c1"] * v_int * share)  # in contact: the force it held, fed forward
     centers1, centers2, width = P["net1"]["centers"], P["net2"]["centers"], P["net1"]["width"]
     phi1 = rbf(np.concatenate([X, dXh, E_star]), centers1, width)
     nn1 = S["W1"].T @ phi1

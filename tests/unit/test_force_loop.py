@@ -252,7 +252,8 @@ def test_a_withdrawing_reference_level_with_the_arm_does_not_re_enter(lead_s, af
     """D29 with the lead of 0.13: the reference withdraws at 0.33 m/s, 1 mm deeper than the arm (an arm that
     tracks it exactly, the position integral of D31, on a soft wall still pushing 12 N): without a lead the
     sign of that 1 mm decides and the mode chattered (entry and exit 15 ms apart, 221 V on a 200 N/m wall); with
-    the lead τ_w = τ_s = 20 ms (6.6 mm of travel) the reference counts as withdrawing and the arm stays free."""
+    the lead τ_w = 20 ms (``controller.withdraw_lead``, 6.6 mm of travel) the reference counts as withdrawing and
+    the arm stays free."""
     mode, _, _, _ = contact_mode.update_mode_measured(
         np.array([0.0, 0.0]),
         np.array([12.0, 0.0]),
@@ -267,7 +268,7 @@ def test_a_withdrawing_reference_level_with_the_arm_does_not_re_enter(lead_s, af
         lead_s,
     )
     assert float(np.asarray(mode)[0]) == after
-    assert float(anic.build(anic.resolve("case1")).controller.tau_switch) == 0.02  # the lead the robust law passes
+    assert float(anic.build(anic.resolve("case1")).controller.law.withdraw_lead) == 0.02  # the lead the robust law passes
 
 
 def test_a_loss_caps_the_normal_reference_where_the_arm_is(params):

@@ -316,6 +316,14 @@ def force_reference(p: ANIC, s: ControllerState, r: Sample) -> Sample:
     return r.replace(in_c=in_c, offset=offset, F_ref=F_ref, blend=blend, x_off=x_off, E_star=E_star, dX_ref=dX_ref)
 
 
+def weight_share(p: ANIC, r: Sample) -> Scalar:
+    """|cos| of the angle between the wall normal and the nominal arm's weight at the tip, J⁻ᵀG(q) (its
+    position part; J̄ on a redundant arm): 1 on a table under the arm, 0 on Case 1's vertical wall (D31)."""
+    P = 3 if r.X.shape[0] == 6 else r.X.shape[0]
+    F_g = rmatvec(r.Jinv, p.robot.gravity(r.i.q))[:P]  # Jinvᵀ G: (J⁻¹)ᵀ G, the task force the weight makes
+    return jnp.abs(F_g[0]) / jnp.maximum(norm(F_g), 1e-9)
+
+
 def position_integral(p: ANIC, s: ControllerState, r: Sample) -> Sample:
     """Integral action on the sliding variable (ours, D31; not in the paper): along every axis not in
     contact, ẑ1 += κ_I Λ_free² ∫E* dt. The integral grows only in free space (every axis free and the
@@ -328,17 +336,19 @@ def position_integral(p: ANIC, s: ControllerState, r: Sample) -> Sample:
     ẑ1 = Ė + Λ E + κ_I Λ² ∫E the error obeys, under a constant force the model misses (gravity, a payload), s² + Λ s + κ_I Λ² → 0: no steady offset, and with
     κ_I = 1/4 both roots at −Λ/2 (critically damped). The robust term u_c1 sees the same addition. Along a
     contact's normal, where the contact law's ẑ1 is a force law, the force K_c1 κ_I Λ² ∫E* the integral added
-    in free space is fed forward in α instead, held: on a table it is the arm's unmodelled weight, which would
-    otherwise drop onto the force loop at every entry (without it puma3's study fails 6 of 256 runs, with it 2;
-    faded out after the entry over 0.5 s / 2 s: 12 / 6). Its cost: on Case 1's damped walls (B_e = 500 N s/m)
-    0.26 → 0.64 N, inside the sweep's 1 N."""
+    in free space is fed forward in α instead, held, for the share of the normal along the weight
+    (:func:`weight_share`): on a table it is the arm's unmodelled weight, which would otherwise drop onto the
+    force loop at every entry (without it puma3's study fails 6 of 256 runs, with it 2; faded out after the
+    entry over 0.5 s / 2 s: 12 / 6); on a wall beside the arm it is no weight, and held in full it cost MuJoCo's
+    d = 0.9 contact 0.84 → 7.0 N and Case 1's damped walls 0.26 → 0.64 N (with the share: 0.87 N, 0.44 N)."""
     free = ~r.in_c
     untouched = jnp.abs(r.i.F_e[0]) < INTEGRAL_FREE_FORCE_N  # nothing pushes back along the normal
     grow = jnp.all(free) & untouched & (jnp.abs(r.E_star) <= p.integral_band)  # conditional integration: no wind-up
     e_int = jnp.where(grow, s.e_int + r.i.dt * r.E_star, s.e_int)
     v_int = p.position_integral * p.Lambda_free * p.Lambda_free * e_int  # [m/s]: in free space K_c1 v_int is the force it adds
     add = jnp.where(free, v_int, 0.0)
-    held = jnp.where(free, 0.0, p.K_c1 * v_int)  # along a contact's normal: that force, held and fed forward
+    # along a contact's normal: that force, held and fed forward, for the share of the normal along the weight
+    held = jnp.where(free, 0.0, p.K_c1 * v_int * weight_share(p, r))
     return r.replace(z1=r.z1 + add, z1_robust=r.z1_robust + add, F_fed=r.F_fed + held, e_int=e_int)
 
 

@@ -215,6 +215,13 @@ _ROBUST_FIELDS = {
         "the robust law: speed of the guarded approach while the force is lost, and of the normal reference's cap after a loss (D29)",
         nonnegative,
     ),
+    "controller.withdraw_lead": Field(
+        0.02,
+        "s",
+        "the robust law: the reference withdraws once it will be behind the arm within this time, x_r + v_r tau_w < x (D29 since "
+        "0.13; 0: the sign of x_r - x, as until 0.12)",
+        nonnegative,
+    ),
 }
 
 FORCE_LAWS.register(

@@ -74,6 +74,7 @@ class RobustLaw(ContactLaw):
     contact_force_off: Scalar  # F_off [N]
     contact_lost_time: Scalar  # [s]
     search_speed: Scalar  # v_search [m/s]
+    withdraw_lead: Scalar  # τ_w [s]: the withdraw test's lead (D29, 0.13)
     tau_stiffness: Scalar  # τ_K of the running means [s]
     tau_velocity: Scalar  # τ_v of the contact velocity [s]
 
@@ -114,7 +115,7 @@ class RobustLaw(ContactLaw):
             self.contact_force_off,
             self.contact_lost_time,
             i.dt,
-            p.tau_switch,
+            self.withdraw_lead,
         )
         capped = (lost > 0.5) & (X_r >= X)  # lost is 1 only on the normal
         x_cap = jnp.where(lost[0] > 0.5, X[0], x_cap)
