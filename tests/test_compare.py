@@ -42,12 +42,13 @@ def test_every_entry_runs_and_gives_finite_metrics(case1_all):
 
 
 def test_the_learning_observer_comes_close_to_the_true_states(case1_all):
-    """With D23 the NAO costs at most 1.5x in tracking against the true q̇ and I, and with Table 1's
-    rate its velocity bias cost > 2x; in force, under D28, both are within 1.5x of each other (0.21
+    """With D23 the NAO costs at most 3x in tracking against the true q̇ and I (until 0.12 1.5x; D31's integral
+    removes the true-state loop's offset as well, 0.44 mm, and what is left is the NAO's estimate: 1.12 mm), and
+    with Table 1's rate its velocity bias cost > 2x; in force, under D28, both are within 1.5x of each other (0.21
     against 0.23 N on 50 s; docs/results.md)."""
     a, t = case1_all["anic"].metrics, case1_all["anic_true_states"].metrics
     old = case1_all["anic_table1_rate"].metrics
-    assert a["rms_pos_err_free_m"] < 1.5 * t["rms_pos_err_free_m"]
+    assert a["rms_pos_err_free_m"] < 3.0 * t["rms_pos_err_free_m"]
     assert old["rms_pos_err_free_m"] > 2 * t["rms_pos_err_free_m"]
     fa, ft = a["rms_force_err_contact_N"], t["rms_force_err_contact_N"]
     assert fa < 1.5 * ft and ft < 1.5 * fa and fa < 0.5
@@ -84,13 +85,14 @@ def test_payload_needs_the_network(payload):
 
 
 def test_classical_baselines_with_a_current_sensor(case1_all):
-    """Impedance/computed torque and hybrid PI (hand-picked gains, measured current) track a little
-    worse than ANIC, with voltages of the same size, and regulate the force 4x worse or more (1.2-1.7 N
-    against 0.21 N on 50 s); ANIC's K_c1 = 500 cannot be fed by a model-free high-gain observer (docs/results.md)."""
+    """Impedance/computed torque and hybrid PI (hand-picked gains, measured current) track worse than ANIC
+    (until 0.12 within 2x; with D31's integral the ANIC's free-space error fell to a third: 1.1 against ~4 mm),
+    with voltages of the same size, and regulate the force 4x worse or more (1.2-1.7 N against 0.21 N on 50 s);
+    ANIC's K_c1 = 500 cannot be fed by a model-free high-gain observer (docs/results.md)."""
     a = case1_all["anic"].metrics
     for name in ("impedance_ct", "hybrid_pi", "force_pi"):
         b = case1_all[name].metrics
-        assert a["rms_pos_err_free_m"] < b["rms_pos_err_free_m"] < 2.0 * a["rms_pos_err_free_m"]
+        assert a["rms_pos_err_free_m"] < b["rms_pos_err_free_m"] < 5.0 * a["rms_pos_err_free_m"]
         assert b["rms_force_err_contact_N"] > 4 * a["rms_force_err_contact_N"]
         assert b["max_abs_voltage_V"] < 3 * a["max_abs_voltage_V"] and a["max_abs_voltage_V"] < 3 * b["max_abs_voltage_V"]
     assert case1_all["anic_hgo"].metrics["diverged"]

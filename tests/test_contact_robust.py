@@ -18,7 +18,7 @@ V05 = VARIANTS["0.5"]
 
 #: (name, environment, measured force RMS [N] under the default, whether the 0.5 scheme fails it)
 HEADLINE = [
-    ("damped B_e=150", {"environment.B_e": 150.0}, 0.68, True),  # 0.45 until 0.12: the cost of D31's held feed-forward
+    ("damped B_e=150", {"environment.B_e": 150.0}, 0.49, True),  # 0.45 until 0.12
     ("soft 200 N/m", {"environment.K_e": 200.0}, 0.46, False),
     ("stiff 100 kN/m damped", {"environment.K_e": 1e5, "environment.B_e": 50.0}, 0.10, False),
     (
@@ -90,12 +90,13 @@ def _passes_over_the_edge(r):
 def test_a_wall_that_ends_does_not_run_away():
     """D29: the wall ends at y = 0 (environment.edge_t1) while the reference is still 30 cm past it. The
     default creeps past the edge (<= 6 cm within 1 s, <= 0.2 m/s: the guarded approach, 5 cm/s, plus
-    the contact's release) and stays below 300 V; the 0.5 scheme shoots 33 cm at ~9 m/s with kilovolts."""
+    the contact's release) and stays near 300 V (0.12: 292 V; 0.13, with D31: 308 V, at the
+    second crossing); the 0.5 scheme shoots 33 cm at ~9 m/s with kilovolts."""
     new = cached_run("case1", {"environment.edge_t1": [0.0]})
     old = cached_run("case1", {**V05, "environment.edge_t1": [0.0]})
     passes = _passes_over_the_edge(new)
     assert len(passes) == 3 and not new.metrics["diverged"]
     assert all(past <= 0.06 and v <= 0.2 for past, v in passes), passes
-    assert new.metrics["max_abs_voltage_V"] <= 300.0
+    assert new.metrics["max_abs_voltage_V"] <= 320.0
     assert all(past > 0.2 and v > 3.0 for past, v in _passes_over_the_edge(old))
     assert old.metrics["not_regulating"]  # and says so

@@ -23,8 +23,15 @@ from conftest import cached_run
 
 GOLDEN = json.loads((Path(__file__).parent / "golden" / "contact_laws.json").read_text())
 SAME_JAX = (GOLDEN["jax"], GOLDEN["jaxlib"]) == (jax.__version__, jaxlib.__version__)
-#: what 0.13 added (D31's position integral, D16's leakage 1, D29's withdraw lead) switched off: the laws as 0.9.0 had them
-BEFORE_013 = {"controller.position_integral": 0.0, "controller.delta_W1": 0.01, "controller.delta_W2": 0.01}
+#: what 0.13 added (D31's position integral, D16's leakage 1, D29's withdraw lead, the health rule's force and
+#: position bounds) switched off: the laws and the verdict as 0.9.0 had them
+BEFORE_013 = {
+    "controller.position_integral": 0.0,
+    "controller.delta_W1": 0.01,
+    "controller.delta_W2": 0.01,
+    "simulation.force_err_fraction": 1.0,
+    "simulation.position_err_max": 0.0,
+}
 LAWS = {"robust": {**BEFORE_013, "controller.withdraw_lead": 0.0}, "stiffness": {**BEFORE_013, "controller.force_law": "stiffness"}}
 
 

@@ -60,8 +60,9 @@ def test_an_arm_of_uniform_rods_runs_the_paper_scheme(case1):
     met = res.metrics
     assert not met["diverged"] and met["contact_time_s"] > 2.0
     assert met["rms_pos_err_free_m"] < 0.02 and met["rms_force_err_contact_N"] < 2.0
-    # it is not the paper's arm: the same scenario with Planar2 gives other numbers
-    assert abs(met["rms_pos_err_free_m"] - anic.run(config=cfg, model=m).metrics["rms_pos_err_free_m"]) > 1e-4
+    # it is not the paper's arm: the same scenario with Planar2 needs other currents (the free-space error is no
+    # witness since 0.13: D31's integral brings both arms to 1.05 mm)
+    assert met["max_abs_current_A"] > 1.1 * anic.run(config=cfg, model=m).metrics["max_abs_current_A"]
 
 
 @pytest.mark.slow

@@ -41,6 +41,8 @@ def test_the_integral_is_a_design_rule_not_a_gain_per_scenario():
     for name in ("case1", "puma3", "panda"):
         c = anic.build(anic.resolve(name)).controller
         assert float(c.position_integral) == 0.25 and float(c.integral_band) == 0.01, name
+    shares = {name: float(anic.build(anic.resolve(name)).controller.weight_share) for name in ("case1", "puma3", "panda")}
+    assert shares["case1"] < 1e-9 and shares["puma3"] > 0.99 and shares["panda"] > 0.98, shares  # a wall beside, tables under
     for variant in ("as_printed", "0.5", "0.2"):
         assert float(anic.build(anic.resolve("case1", variant=variant)).controller.position_integral) == 0.0
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from _hand import boundary_layer, fk, gravity, jac, np_tree, rbf, robot_dict
+from _hand import boundary_layer, fk, jac, np_tree, rbf, robot_dict
 
 import anic
 from anic.control import controller as ctrl
@@ -25,8 +25,9 @@ DT = 1e-3
 def params():
     """Case 1's controller with the 0.5 release's contact law (D25, ``controller.force_law = "stiffness"``):
     the hand model below writes those equations, and with ``stiffness=False`` the printed law's; the robust
-    law (D28, D29) that replaces them by default is tested in test_force_loop.py."""
-    return anic.build(anic.resolve("case1", {"controller.force_law": "stiffness"})).controller
+    law (D28, D29) that replaces them by default is tested in test_force_loop.py. D31's weight share is set to
+    0.6 (Case 1's start pose has 0: its wall is beside the arm) so that the held feed-forward is exercised."""
+    return anic.build(anic.resolve("case1", {"controller.force_law": "stiffness"})).controller.replace(weight_share=np.array(0.6))
 
 
 def _step(p, s, X_r, dX_r, F_d, q, x2h, x3h, F_e):
@@ -155,9 +156,7 @@ def hand_step(
     e_int = np.where(free & free.all() & untouched & (np.abs(E_star) <= P["integral_band"]), S["e_int"] + DT * E_star, S["e_int"])
     v_int = P["position_integral"] * P["Lambda_free"] ** 2 * e_int
     z1 = z1 + np.where(free, v_int, 0.0)
-    F_g = np.linalg.solve(J.T, gravity(rd, q))  # the weight at the tip, J⁻ᵀ G
-    share = abs(F_g[0]) / np.linalg.norm(F_g)  # the normal's share of it
-    F_held = np.where(free, 0.0, P["K_c1"] * v_int * share)  # in contact: the force it held, fed forward
+    F_held = np.where(free, 0.0, P["K_c1"] * v_int * P["weight_share"])  # in contact: the force it held, fed forward
     centers1, centers2, width = P["net1"]["centers"], P["net2"]["centers"], P["net1"]["width"]
     phi1 = rbf(np.concatenate([X, dXh, E_star]), centers1, width)
     nn1 = S["W1"].T @ phi1

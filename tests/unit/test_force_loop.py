@@ -247,6 +247,28 @@ def test_the_measured_mode_rule(before, F, x_r, v_r, x, low, after, entered, los
     assert float(low2) == (pytest.approx(low + DT) if F < 1.0 else 0.0)
 
 
+@pytest.mark.parametrize("margin, x_arm, after", [(0.0, 1.3600, 1.0), (0.0025, 1.3600, 0.0), (0.0025, 1.3560, 1.0)])
+def test_a_withdrawing_reference_re_enters_only_deeper_than_the_margin(margin, x_arm, after):
+    """D29 since 0.13: the reference withdraws at 6.5 mm/s (the Panda leaving its table), 1 mm deeper than the arm,
+    the wall still pushing 19 N: without a margin that 1 mm re-enters (the mode chattered every 90 ms); with
+    h = F_on / K_e,nom = 2.5 mm it does not, and a reference 5 mm deeper than the arm does."""
+    mode, _, _, _ = contact_mode.update_mode_measured(
+        np.array([0.0, 0.0]),
+        np.array([19.0, 0.0]),
+        np.array([1.3610, 0.5]),
+        np.array([x_arm, 0.5]),
+        np.array([-0.0065, 0.2]),
+        np.array(0.0),
+        5.0,
+        1.0,
+        0.1,
+        DT,
+        0.02,
+        margin,
+    )
+    assert float(np.asarray(mode)[0]) == after
+
+
 @pytest.mark.parametrize("lead_s, after", [(0.0, 1.0), (0.02, 0.0)])
 def test_a_withdrawing_reference_level_with_the_arm_does_not_re_enter(lead_s, after):
     """D29 with the lead of 0.13: the reference withdraws at 0.33 m/s, 1 mm deeper than the arm (an arm that

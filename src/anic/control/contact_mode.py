@@ -61,7 +61,7 @@ def update_mode(contact, F_e, X_r, wall: WallModel, X=None, dX_r=None, F_d=None)
     return new, entered
 
 
-def update_mode_measured(contact, F_e, X_r, X, dX_r, low_time, F_on, F_off, t_lost, dt, lead_s=0.0):
+def update_mode_measured(contact, F_e, X_r, X, dX_r, low_time, F_on, F_off, t_lost, dt, lead_s=0.0, enter_margin=0.0):
     """The contact mode from what the arm measures (the robust contact law's rule, D29; it replaces the
     rule of :func:`update_mode`, which needs the wall's position).
 
@@ -69,7 +69,8 @@ def update_mode_measured(contact, F_e, X_r, X, dX_r, low_time, F_on, F_off, t_lo
 
         withdraws = ẋ_r < 0 and x_r + ẋ_r τ_w < x   (the reference moves back out, behind the arm
                                                      within τ_w = ``lead_s`` [s])
-        enter     = F_n >= F_on and not withdraws   (whatever the reference does otherwise)
+        enter     = F_n >= F_on and not (ẋ_r < 0 and x_r + ẋ_r τ_w < x + h)   (h = ``enter_margin`` [m]:
+                    a withdrawing reference less than h deeper than the arm does not re-enter)
         lost      = F_n < F_off for at least t_lost seconds   (F_off < F_on: hysteresis)
         leave     = withdraws or lost
 
@@ -79,11 +80,13 @@ def update_mode_measured(contact, F_e, X_r, X, dX_r, low_time, F_on, F_off, t_lo
     normal at a sample that leaves because the force was lost) and the new ``low_time``.
     """
     axes = constrained_axes(X_r)
-    withdraws = (dX_r[0] < 0) & (X_r[0] + dX_r[0] * lead_s < X[0])
+    ahead = X_r[0] + dX_r[0] * lead_s
+    withdraws = (dX_r[0] < 0) & (ahead < X[0])
+    withdrawing = (dX_r[0] < 0) & (ahead < X[0] + enter_margin)
     low = F_e[0] < F_off
     low_time = jnp.where(low, low_time + dt, 0.0)
     lost = low & (low_time >= t_lost - 1e-12)
-    enter = (F_e[0] >= F_on) & ~withdraws
+    enter = (F_e[0] >= F_on) & ~withdrawing
     in_c = contact[0] > 0.5
     now = jnp.where(in_c, ~(withdraws | lost), enter)
     new = axes * jnp.where(now, 1.0, 0.0)

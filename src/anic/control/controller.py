@@ -42,6 +42,7 @@ from typing import Any, ClassVar
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from .._pytree import Pytree, pytree, static
 from .._types import Mat, Scalar, TaskVec, Vec, Weights
@@ -189,6 +190,7 @@ class ANIC(Controller):
     tau_switch: Scalar  # [s]
     position_integral: Scalar  # κ_I [-]: the integral gain of ẑ1 as a share of Λ² (D31; 0: none)
     integral_band: Scalar  # [m; rad on orientation axes] the integral grows only while |E*| is within it (D31)
+    weight_share: Scalar  # [-] the normal's share of the weight at the start pose (D31; :meth:`at_pose` sets it)
     net1: RBF
     net2: RBF
     wall: WallModel  # what the controller is told of the wall: its nominal position x_e and stiffness K_e (never the actual ones)
@@ -233,6 +235,10 @@ class ANIC(Controller):
 
     def weights(self, state: ControllerState) -> dict:
         return {"W1": state.W1, "W2": state.W2}
+
+    def at_pose(self, q0) -> ANIC:
+        """The parameters derived once from the start pose ``q0`` [rad] (the build calls it): D31's weight share."""
+        return self.replace(weight_share=jnp.asarray(weight_share(self.robot, q0), jnp.float64))
 
 
 @pytree
@@ -316,12 +322,14 @@ def force_reference(p: ANIC, s: ControllerState, r: Sample) -> Sample:
     return r.replace(in_c=in_c, offset=offset, F_ref=F_ref, blend=blend, x_off=x_off, E_star=E_star, dX_ref=dX_ref)
 
 
-def weight_share(p: ANIC, r: Sample) -> Scalar:
-    """|cos| of the angle between the wall normal and the nominal arm's weight at the tip, J⁻ᵀG(q) (its
-    position part; J̄ on a redundant arm): 1 on a table under the arm, 0 on Case 1's vertical wall (D31)."""
-    P = 3 if r.X.shape[0] == 6 else r.X.shape[0]
-    F_g = rmatvec(r.Jinv, p.robot.gravity(r.i.q))[:P]  # Jinvᵀ G: (J⁻¹)ᵀ G, the task force the weight makes
-    return jnp.abs(F_g[0]) / jnp.maximum(norm(F_g), 1e-9)
+def weight_share(robot: RobotModel, q) -> float:
+    """|cos| of the angle between the wall normal (the first task axis) and the nominal arm's weight at the
+    tip at the pose ``q``, J⁺ᵀG(q) (its position part): 1 on a table under the arm, 0 on Case 1's vertical
+    wall at its start pose (D31). Evaluated once, at the scenario's start pose (:meth:`ANIC.at_pose`)."""
+    J = np.asarray(robot.jacobian(q))
+    F_g = np.linalg.pinv(J).T @ np.asarray(robot.gravity(q))  # the task force the weight makes
+    F_g = F_g[: 3 if F_g.shape[0] == 6 else F_g.shape[0]]
+    return float(abs(F_g[0]) / max(float(np.linalg.norm(F_g)), 1e-9))
 
 
 def position_integral(p: ANIC, s: ControllerState, r: Sample) -> Sample:
@@ -337,7 +345,7 @@ def position_integral(p: ANIC, s: ControllerState, r: Sample) -> Sample:
     κ_I = 1/4 both roots at −Λ/2 (critically damped). The robust term u_c1 sees the same addition. Along a
     contact's normal, where the contact law's ẑ1 is a force law, the force K_c1 κ_I Λ² ∫E* the integral added
     in free space is fed forward in α instead, held, for the share of the normal along the weight
-    (:func:`weight_share`): on a table it is the arm's unmodelled weight, which would otherwise drop onto the
+    (``weight_share``, :func:`weight_share` at the start pose): on a table it is the arm's unmodelled weight, which would otherwise drop onto the
     force loop at every entry (without it puma3's study fails 6 of 256 runs, with it 2; faded out after the
     entry over 0.5 s / 2 s: 12 / 6); on a wall beside the arm it is no weight, and held in full it cost MuJoCo's
     d = 0.9 contact 0.84 → 7.0 N and Case 1's damped walls 0.26 → 0.64 N (with the share: 0.87 N, 0.44 N)."""
@@ -348,7 +356,7 @@ def position_integral(p: ANIC, s: ControllerState, r: Sample) -> Sample:
     v_int = p.position_integral * p.Lambda_free * p.Lambda_free * e_int  # [m/s]: in free space K_c1 v_int is the force it adds
     add = jnp.where(free, v_int, 0.0)
     # along a contact's normal: that force, held and fed forward, for the share of the normal along the weight
-    held = jnp.where(free, 0.0, p.K_c1 * v_int * weight_share(p, r))
+    held = jnp.where(free, 0.0, p.K_c1 * v_int * p.weight_share)
     return r.replace(z1=r.z1 + add, z1_robust=r.z1_robust + add, F_fed=r.F_fed + held, e_int=e_int)
 
 

@@ -275,6 +275,7 @@ def _anic(nom: Nominal, keys: Keys, *, controller_learn: bool = True, robust: bo
         net1=rbf(keys, 3 * d),
         net2=rbf(keys, 3 * n + 3 * d),
         wall=nom.wall,
+        weight_share=arr(0.0),  # set from the start pose by the build (ANIC.at_pose)
         law=law.make(keys.view(law.reads, f"contact law {law.name!r}")),
         posture=nom.posture,
         **{

@@ -76,7 +76,12 @@ def build(
         measured_current=entry.measured_current,
     )
     signal_table(m)  # a block output that reuses a recorded name fails here, not inside the trace
-    return m
+    return at_pose(m)
+
+
+def at_pose(m: Model) -> Model:
+    """``m`` with its controller's parameters derived from the start pose (a controller with ``at_pose``)."""
+    return m.replace(controller=m.controller.at_pose(m.q0)) if hasattr(m.controller, "at_pose") else m
 
 
 def with_robot(m: Model, actual, nominal=None) -> Model:
@@ -106,9 +111,11 @@ def with_robot(m: Model, actual, nominal=None) -> Model:
     R = m.reference.frame
     if R is not None:  # a wall of another normal: the loop works in its frame
         actual, nominal = Framed(actual, R), Framed(nominal, R)
-    return m.replace(
-        plant=m.plant.replace(robot=actual),
-        observer=m.observer.replace(robot=nominal) if hasattr(m.observer, "robot") else m.observer,
-        controller=m.controller.replace(robot=nominal) if hasattr(m.controller, "robot") else m.controller,
-        reference=m.reference.replace(X0=X0),
+    return at_pose(
+        m.replace(
+            plant=m.plant.replace(robot=actual),
+            observer=m.observer.replace(robot=nominal) if hasattr(m.observer, "robot") else m.observer,
+            controller=m.controller.replace(robot=nominal) if hasattr(m.controller, "robot") else m.controller,
+            reference=m.reference.replace(X0=X0),
+        )
     )

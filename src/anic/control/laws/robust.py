@@ -116,6 +116,7 @@ class RobustLaw(ContactLaw):
             self.contact_lost_time,
             i.dt,
             self.withdraw_lead,
+            self.contact_force_on / p.wall.K_e,  # h: the depth at which the told wall holds F_on
         )
         capped = (lost > 0.5) & (X_r >= X)  # lost is 1 only on the normal
         x_cap = jnp.where(lost[0] > 0.5, X[0], x_cap)
