@@ -111,6 +111,11 @@ class Controller(Pytree, ABC):
         """The network weights to record (name -> array); a block without networks has none."""
         return {}
 
+    def at_pose(self, q0: Any) -> Controller:
+        """The block with the parameters it derives once from the start pose ``q0`` [rad] (the build calls
+        it; none by default)."""
+        return self
+
 
 class Observer(Pytree, ABC):
     """An observer block: from the measured q, the applied u and the measured F_e, the estimate of the

@@ -334,21 +334,15 @@ def weight_share(robot: RobotModel, q) -> float:
 
 def position_integral(p: ANIC, s: ControllerState, r: Sample) -> Sample:
     """Integral action on the sliding variable (ours, D31; not in the paper): along every axis not in
-    contact, ẑ1 += κ_I Λ_free² ∫E* dt. The integral grows only in free space (every axis free and the
-    measured normal force below :data:`INTEGRAL_FREE_FORCE_N`; in contact it is held on every axis and
-    resumes at the exit with what it had learned; grown against a soft wall before the entry it tripled
-    the entries on a 200 N/m wall and raised max |u| from 22 to 145 V) and only where
-    |E*| is within ``integral_band`` (conditional integration: a start far off the path, a lost contact
-    with the reference behind the wall, do not wind it up: Case 3's start did, 700 V at the first exit;
-    grown along the wall in contact it failed 8 of puma3's 256 study runs, held 2). With
-    ẑ1 = Ė + Λ E + κ_I Λ² ∫E the error obeys, under a constant force the model misses (gravity, a payload), s² + Λ s + κ_I Λ² → 0: no steady offset, and with
-    κ_I = 1/4 both roots at −Λ/2 (critically damped). The robust term u_c1 sees the same addition. Along a
-    contact's normal, where the contact law's ẑ1 is a force law, the force K_c1 κ_I Λ² ∫E* the integral added
-    in free space is fed forward in α instead, held, for the share of the normal along the weight
-    (``weight_share``, :func:`weight_share` at the start pose): on a table it is the arm's unmodelled weight, which would otherwise drop onto the
-    force loop at every entry (without it puma3's study fails 6 of 256 runs, with it 2; faded out after the
-    entry over 0.5 s / 2 s: 12 / 6); on a wall beside the arm it is no weight, and held in full it cost MuJoCo's
-    d = 0.9 contact 0.84 → 7.0 N and Case 1's damped walls 0.26 → 0.64 N (with the share: 0.87 N, 0.44 N)."""
+    contact, ẑ1 += κ_I Λ_free² ∫E* dt. Under a constant force the model misses (gravity, a payload) the error
+    then obeys s² + Λ s + κ_I Λ² → 0: no steady offset; κ_I = 1/4 puts both roots at −Λ/2.
+
+    Conditional integration (each condition's reason, measured, in docs/paper-deviations.md D31): the
+    integral grows only while every axis is in free mode, the measured normal force is below
+    :data:`INTEGRAL_FREE_FORCE_N` and |E*| is within ``integral_band``; otherwise it is held. The robust
+    term u_c1 sees the same addition. Along a contact's normal, where the contact law's ẑ1 is a force law,
+    the force K_c1 κ_I Λ² ∫E* it added there is fed forward in α instead, times ``weight_share`` (the
+    normal's share of the weight at the start pose: on a table that force is the arm's unmodelled weight)."""
     free = ~r.in_c
     untouched = jnp.abs(r.i.F_e[0]) < INTEGRAL_FREE_FORCE_N  # nothing pushes back along the normal
     grow = jnp.all(free) & untouched & (jnp.abs(r.E_star) <= p.integral_band)  # conditional integration: no wind-up

@@ -80,8 +80,8 @@ def build(
 
 
 def at_pose(m: Model) -> Model:
-    """``m`` with its controller's parameters derived from the start pose (a controller with ``at_pose``)."""
-    return m.replace(controller=m.controller.at_pose(m.q0)) if hasattr(m.controller, "at_pose") else m
+    """``m`` with its controller's parameters derived from the start pose (:meth:`Controller.at_pose`)."""
+    return m.replace(controller=m.controller.at_pose(m.q0))
 
 
 def with_robot(m: Model, actual, nominal=None) -> Model:

@@ -67,8 +67,9 @@ NO_INTEGRAL: dict[str, Any] = {"controller.position_integral": 0.0}
 
 #: The named variants of ``--variant``: overrides on top of the scenario. ``corrected`` is today's default
 #: scheme; ``as_printed`` every equation as printed with Table 1's observer settings; ``0.5`` the 0.5 release's
-#: contact law (D25), which D28/D29 replaced; ``as_printed``, ``0.5`` and ``0.2`` without the position integral of D31; ``0.2`` the 0.2 release's settings (the printed contact law, no
-#: bumpless switches, Table 1's observer network), whose findings are kept as tests.
+#: contact law (D25), which D28/D29 replaced; ``0.2`` the 0.2 release's settings (the printed contact law, no
+#: bumpless switches, Table 1's observer network), whose findings are kept as tests. ``as_printed``, ``0.5`` and
+#: ``0.2`` have no position integral (D31).
 VARIANTS: dict[str, dict[str, Any]] = {
     "corrected": {**{f"fixes.{k}": True for k in FIXES}, "controller.force_law": "robust"},
     "as_printed": {**{f"fixes.{k}": False for k in FIXES}, "controller.force_law": "printed", **TABLE1_OBSERVER, **NO_INTEGRAL},

@@ -183,14 +183,14 @@ SCHEMA: dict[str, Field] = {
         FORCE_ERR_FRACTION,
         "-",
         "a force error RMS in contact (0.5 s after an entry) above this share of the desired force's mean |F_d| marks the run as "
-        "not regulating (metrics.json, stderr, exit status 4; RealtimeController.healthy over its latest 0.5 s in contact); 0: off",
+        "not regulating (metrics.json, stderr, exit status 4; RealtimeController.healthy over its latest ~2 s in contact); 0: off",
         nonnegative,
     ),
     "simulation.position_err_max": Field(
         POSITION_ERR_MAX_M,
         "m",
         "a free-space position error RMS (t >= 2 s) above this marks the run as not regulating (metrics.json, stderr, exit status 4; "
-        "RealtimeController.healthy over a 1 s running mean in free space); 0: off",
+        "RealtimeController.healthy over its latest ~2 s in free space); 0: off",
         nonnegative,
     ),
     # --- robot (an arm of your own from a URDF; empty: the paper's two-link arm) ------------
